@@ -208,6 +208,54 @@ class LinearVehicleModel:
         return mode
 
 
+@dataclass(frozen=True)
+class _ModalForm:
+    """The recursion in modal coordinates, one coordinate per real mode or conjugate pair.
+
+    ``y[k+1] = lam y[k] + h0 u[k] + h1 u[k+1]``, ``y[0] = to_modal x[0]``, ``x = Re(w y)``.
+
+    Attributes
+    ----------
+    lam : ndarray of complex, shape (r,)
+    w : ndarray of complex, shape (n, r)
+    h0, h1 : ndarray of complex, shape (r, m)
+    to_modal : ndarray of complex, shape (r, n)
+    input_map : ndarray, shape (m, 4 r)
+        Real ``[h0, h1]^T`` with the real and imaginary parts of each column interleaved, so
+        that ``(u @ input_map).view(complex)`` is ``[h0 u, h1 u]`` time-major, (N, 2 r).
+    output_map : ndarray, shape (2 r, n)
+        Rows ``Re w[:, j]``, ``-Im w[:, j]`` interleaved: ``x = y.view(float) @ output_map``
+        for time-major complex ``y`` (N, r).
+    """
+
+    lam: np.ndarray
+    w: np.ndarray
+    h0: np.ndarray
+    h1: np.ndarray
+    to_modal: np.ndarray
+    input_map: np.ndarray
+    output_map: np.ndarray
+
+    @classmethod
+    def build(
+        cls,
+        lam: np.ndarray,
+        w: np.ndarray,
+        h0: np.ndarray,
+        h1: np.ndarray,
+        to_modal: np.ndarray,
+    ) -> _ModalForm:
+        r, m = h0.shape
+        input_map = np.empty((m, 4 * r))
+        for block, h in enumerate((h0, h1)):
+            input_map[:, 2 * r * block : 2 * r * (block + 1) : 2] = h.real.T
+            input_map[:, 2 * r * block + 1 : 2 * r * (block + 1) : 2] = h.imag.T
+        output_map = np.empty((2 * r, w.shape[0]))
+        output_map[0::2] = w.real.T
+        output_map[1::2] = -w.imag.T
+        return cls(lam, w, h0, h1, to_modal, input_map, output_map)
+
+
 class _DiscreteMode:
     """``Phi, Gamma0, Gamma1`` of one mode, plus lazily its modal decomposition."""
 
@@ -223,16 +271,11 @@ class _DiscreteMode:
         e1, e2 = e[:n, n : n + m], e[:n, n + m :]
         self.gamma1 = e2 / dt_s
         self.gamma0 = e1 - self.gamma1
-        self._modal: tuple[np.ndarray, ...] | None = None
+        self._modal: _ModalForm | None = None
         self._modal_ok: bool | None = None
 
-    def modal(self) -> tuple[np.ndarray, ...] | None:
-        """Modal form of the recursion, or None if ``Phi`` is badly conditioned.
-
-        Returns ``lam`` (r,), ``w`` (n, r), ``h0``, ``h1`` (r, m), ``p`` (r, n) for the kept
-        eigenvalues (one per conjugate pair): ``y[k+1] = lam y[k] + h0 u[k] + h1 u[k+1]``,
-        ``y[0] = p x[0]``, ``x = Re(w y)``.
-        """
+    def modal(self) -> _ModalForm | None:
+        """Modal form of the recursion, or None if ``Phi`` is badly conditioned."""
         if self._modal_ok is None:
             lam, v = np.linalg.eig(self.phi)
             ok = bool(np.linalg.cond(v) < _MAX_MODAL_CONDITION)
@@ -260,7 +303,7 @@ class _DiscreteMode:
                 w = v[:, keep_arr] * np.array(weight)
                 h0 = v_inv[keep_arr] @ self.gamma0
                 h1 = v_inv[keep_arr] @ self.gamma1
-                self._modal = (lam[keep_arr], w, h0, h1, v_inv[keep_arr])
+                self._modal = _ModalForm.build(lam[keep_arr], w, h0, h1, v_inv[keep_arr])
         return self._modal
 
     def _eigen(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -336,33 +379,32 @@ def linear_recursion_loop(
     return x
 
 
-def _linear_recursion(mode: _DiscreteMode, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """Fast evaluation of the same recursion in modal coordinates, shape (N, n)."""
+def _linear_recursion(
+    mode: _DiscreteMode, u: np.ndarray, x0: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
+    """Fast evaluation of the same recursion in modal coordinates, shape (N, n).
+
+    All products are time-major real BLAS products (``(N, m) @ (m, k)``); the pipeline pins
+    BLAS to one thread, where such thin products run at memory speed. ``out`` (N, n), if
+    given, receives the states (row 0 is ``x0``).
+    """
     n_samples = len(u)
     modal = mode.modal()
     if modal is None or n_samples < 64:
-        return linear_recursion_loop(mode.phi, mode.gamma0, mode.gamma1, u, x0)
-    lam, w, h0, h1, v_inv = modal
-    u_now, u_next = u[:-1].T, u[1:].T
-    # real products (complex ones would first copy the input to complex)
-    g = (_mul(h0.real, u_now) + _mul(h1.real, u_next)) + 1j * (
-        _mul(h0.imag, u_now) + _mul(h1.imag, u_next)
-    )
-    y0 = v_inv @ x0
-    y = np.empty((len(lam), n_samples), dtype=complex)
-    y[:, 0] = y0
-    for j in range(len(lam)):
-        y[j, 1:] = scipy.signal.lfilter([1.0], [1.0, -lam[j]], g[j], zi=[lam[j] * y0[j]])[0]
-    return (_mul(w.real, y.real) - _mul(w.imag, y.imag)).T
-
-
-def _mul(small: np.ndarray, long: np.ndarray) -> np.ndarray:
-    """``small @ long`` for a small matrix times a long (k, N) array.
-
-    :func:`numpy.einsum` (no BLAS) is used because multi-threaded BLAS on such thin products
-    slowed down by 5-50x on a loaded machine, while einsum stays at ~1 ms per 40,000 samples.
-    """
-    return np.einsum("ij,jn->in", small, long)
+        x = linear_recursion_loop(mode.phi, mode.gamma0, mode.gamma1, u, x0)
+        if out is None:
+            return x
+        out[:] = x
+        return out
+    r = len(modal.lam)
+    inputs = (u @ modal.input_map).view(complex)  # (N, 2r): [h0 u, h1 u]
+    g = inputs[:-1, :r] + inputs[1:, r:]
+    y0 = modal.to_modal @ x0
+    y = np.empty((n_samples, r), dtype=complex)
+    y[0] = y0
+    for j, lam in enumerate(modal.lam):
+        y[1:, j] = scipy.signal.lfilter([1.0], [1.0, -lam], g[:, j], zi=[lam * y0[j]])[0]
+    return np.matmul(y.view(float), modal.output_map, out=out)
 
 
 # -------------------------------------------------------------------- simulation core
@@ -480,20 +522,21 @@ def simulate_inputs(
         if fast and contact[k].all():
             end = min(n_samples - 1, k + window)
             mode = model.discrete(all_contact, dt)
-            xw = _linear_recursion(mode, u[k : end + 1], x[k])
+            x_k = x[k].copy()
+            # written in place; rows past a lift-off are overwritten by the stepping below
+            xw = _linear_recursion(mode, u[k : end + 1], x_k, out=x[k : end + 1])
+            x[k] = x_k
             if lift_off:
-                force = (_mul(cf, xw[1:].T) + _mul(df, u[k + 1 : end + 1].T)).T
+                force = xw[1:] @ cf.T + u[k + 1 : end + 1] @ df.T
                 bad = np.flatnonzero((force <= 0).any(axis=1))
             else:
                 bad = np.empty(0, int)
             if bad.size == 0:
-                x[k + 1 : end + 1] = xw[1:]
                 contact[k + 1 : end + 1] = True
                 k = end
                 window = min(2 * window, 1 << 16)
                 continue
             good = bad[0]  # rows k+1 .. k+good are still in contact
-            x[k + 1 : k + good + 1] = xw[1 : good + 1]
             contact[k + 1 : k + good + 1] = True
             k += good
             window = first_window
@@ -503,7 +546,7 @@ def simulate_inputs(
         )
         k += 1
 
-    force = (_mul(cf, x.T) + _mul(df, u.T)).T
+    force = x @ cf.T + u @ df.T
     if lift_off:
         force = np.where(contact, np.maximum(force, 0.0), 0.0)
     return TimeResponse(
@@ -582,7 +625,7 @@ def _accelerations(
     nd = model.n_dof
     if contact.all():
         a, b = model.state_space()
-        return (_mul(a[nd:], x.T) + _mul(b[nd:], u.T)).T
+        return x @ a[nd:].T + u @ b[nd:].T
     acc = np.empty((len(x), nd))
     patterns, index = np.unique(contact, axis=0, return_inverse=True)
     index = np.ravel(index)
