@@ -94,3 +94,25 @@ def test_tyre_effects_table_holds_the_four_analyses(case):
     assert np.all(dispersion["std_ratio_to_point"] <= 1.0 + 1e-12)
     difference = table[table["analysis"] == "response_difference"]
     assert len(difference) == 4 and np.all(difference["std_difference_N"] > 0)
+
+
+@pytest.mark.parametrize(
+    "tyre_model", ["point", "line_static", "line_chord", "line_arc", "band", "cam"]
+)
+def test_chunked_simulation_equals_one_pass_over_the_drive(tyre_model):
+    # a rough road at speed, so that wheels lift off and touch down across chunk boundaries
+    vehicle = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
+    left, right = two_track_profile(400.0, 0.05, "E", seed=4)
+    x = np.arange(left.size) * 0.05 - 20.0
+    time = np.arange(0.0, 12.0, 1 / 500)
+    distance = 28.0 * time
+    args = (vehicle, "full_car", tyre_model, time, distance, x, left, right)
+    whole = simulate_matched(*args, chunk_samples=time.size)
+    chunked = simulate_matched(*args, chunk_samples=257)
+    assert whole.airborne.any()
+    scale = np.ptp(whole.load_N)
+    np.testing.assert_allclose(chunked.load_N, whole.load_N, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_array_equal(chunked.airborne, whole.airborne)
+    # the variable-length models' inputs follow the loads' rounding differences
+    np.testing.assert_allclose(chunked.effective_height_m, whole.effective_height_m, atol=1e-14)
+    np.testing.assert_allclose(chunked.contact_length_m, whole.contact_length_m, atol=1e-12)

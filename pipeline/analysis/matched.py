@@ -7,10 +7,13 @@ vehicle model's exact discrete stepping gives the wheel loads on the strain time
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import schema
+from pipeline.errors import InputError
 from pipeline.schema import WHEELS
 from pipeline.vehicle.full_car import full_car_model
 from pipeline.vehicle.integrate import LinearVehicleModel, simulate_inputs
@@ -48,6 +51,10 @@ def tyre_parameters(vehicle: VehicleParameters) -> dict[str, TyreParameters]:
     return out
 
 
+#: Samples simulated at a time: the memory of a matched simulation is O(chunk), not O(drive).
+CHUNK_SAMPLES = 1 << 17
+
+
 @dataclass(frozen=True)
 class MatchedResult:
     """Simulated wheel loads on the strain time base (WHEELS order)."""
@@ -60,6 +67,126 @@ class MatchedResult:
     contact_length_m: np.ndarray  # (n, 4)
 
 
+@dataclass(frozen=True)
+class MatchedChunk:
+    """Rows ``start`` to ``start + len(load_N)`` of a matched simulation (see MatchedResult)."""
+
+    start: int
+    load_N: np.ndarray
+    airborne: np.ndarray
+    outside_profile: np.ndarray
+    effective_height_m: np.ndarray
+    contact_length_m: np.ndarray
+
+    @property
+    def stop(self) -> int:
+        return self.start + len(self.load_N)
+
+
+def iter_matched(
+    vehicle: VehicleParameters,
+    model: str,
+    tyre_model: str,
+    time_s: np.ndarray,
+    distance_m: np.ndarray,
+    profile_distance_m: np.ndarray,
+    left_height_m: np.ndarray,
+    right_height_m: np.ndarray,
+    chunk_samples: int = CHUNK_SAMPLES,
+) -> Iterator[MatchedChunk]:
+    """Simulate ``model`` with ``tyre_model`` contact over the drive, ``chunk_samples`` at a time.
+
+    Parameters are those of :func:`simulate_matched`. The chunks are consecutive and cover
+    every sample once. Chunk ``j + 1`` starts from the state at the last row of chunk ``j``,
+    so the result is that of one simulation over the whole drive (to rounding, ~1e-11 of the
+    load range): the tyre inputs are pointwise in the samples, the road rate is a central
+    difference computed with one sample of overlap, and the variable-length models' first
+    pass runs one sample ahead of the second.
+    """
+    if chunk_samples < 2:
+        raise ValueError(f"chunk_samples must be >= 2, got {chunk_samples}")
+    distance = np.asarray(distance_m, dtype=float)
+    n = distance.size
+    if n < 2:
+        raise InputError("simulate", schema.DISTANCE, "at least 2 samples", f"{n}")
+    wheelbase = vehicle.wheelbase_m
+    tyres = tyre_parameters(vehicle)
+    reach = 2.0 * max(t.radius_m for t in tyres.values())
+    need_lo = float(np.min(distance)) - wheelbase - reach
+    need_hi = float(np.max(distance)) + reach
+    x, left, right = _padded(profile_distance_m, left_height_m, right_height_m, need_lo, need_hi)
+    track_width = vehicle.axle("front").half_track_m * 2.0
+    model_of = vehicle_model(vehicle, model)
+    interval = float(np.median(np.diff(time_s)))
+
+    def simulate_rows(first: int, last: int, state, deflection):
+        """Rows first..last (inclusive) from ``state`` at ``first``; ``deflection`` covers the
+        rows of the rate stencil, max(first - 1, 0)..min(last + 1, n - 1)."""
+        lo, hi = max(first - 1, 0), min(last + 1, n - 1)
+        inputs = wheel_inputs(
+            x,
+            left,
+            right,
+            distance[lo : hi + 1],
+            wheelbase,
+            front_tyre=tyres["front"],
+            rear_tyre=tyres["rear"],
+            model=tyre_model,
+            track_width_m=track_width,
+            deflection_m=deflection,
+        )
+        rows = slice(first - lo, last - lo + 1)
+        # np.gradient of the stencil rows: the same central (one-sided at the drive's ends)
+        # differences as over the whole drive
+        rate = np.gradient(inputs.height_m, interval, axis=0)[rows]
+        response = simulate_inputs(
+            model_of,
+            interval,
+            inputs.height_m[rows],
+            rate,
+            initial_state=state,
+            accelerations=False,
+        )
+        return inputs.height_m[rows], inputs.contact_length_m[rows], response
+
+    two_pass = tyre_model in VARIABLE_LENGTH
+    state = first_pass_state = None
+    previous_first_pass_load = None  # first-pass load at row ``first - 1``
+    first = 0
+    while True:
+        last = min(first + chunk_samples, n - 1)
+        deflection = None
+        if two_pass:
+            # the contact length follows the deflection, which follows the response: one
+            # fixed-point pass from the static length (tests/test_matched.py: a further pass
+            # changes the loads by less than 1 % RMS of their dynamic part). The first pass
+            # runs to last + 1, the end of the second pass's rate stencil.
+            ahead = min(last + 1, n - 1)
+            _, _, response = simulate_rows(first, ahead, first_pass_state, None)
+            first_pass_state = response.states[last - first]
+            load = response.contact_force_N
+            if previous_first_pass_load is not None:
+                load = np.vstack([previous_first_pass_load, load])
+            previous_first_pass_load = response.contact_force_N[last - first - 1 : last - first]
+            deflection = tyre_deflection_m(vehicle, load)
+        height, length, response = simulate_rows(first, last, state, deflection)
+        state = response.states[-1]
+        keep = slice(0, None if last == n - 1 else last - first)
+        rows = np.arange(first, first + len(response.contact_force_N))[keep]
+        yield MatchedChunk(
+            start=first,
+            load_N=response.contact_force_N[keep],
+            airborne=response.airborne[keep],
+            outside_profile=(distance[rows] - wheelbase < profile_distance_m[0])
+            | (distance[rows] > profile_distance_m[-1]),
+            effective_height_m=height[keep],
+            contact_length_m=length[keep],
+        )
+        if last == n - 1:
+            break
+        first = last
+
+
 def simulate_matched(
     vehicle: VehicleParameters,
     model: str,
@@ -69,6 +196,7 @@ def simulate_matched(
     profile_distance_m: np.ndarray,
     left_height_m: np.ndarray,
     right_height_m: np.ndarray,
+    chunk_samples: int = CHUNK_SAMPLES,
 ) -> MatchedResult:
     """Simulate ``model`` with ``tyre_model`` contact over the drive.
 
@@ -80,57 +208,36 @@ def simulate_matched(
         Front-axle drive distance at each sample, m.
     profile_distance_m, left_height_m, right_height_m : ndarray, shape (m,)
         The profile in drive coordinates (already aligned), regular spacing, m.
+    chunk_samples : int
+        Samples simulated at a time (see :func:`iter_matched`).
 
     Notes
     -----
     Where a wheel lies beyond the profile's ends (the rear axle at the very start of an on-car
     height record), the profile is continued with its end heights and the samples are flagged in
-    ``outside_profile``.
+    ``outside_profile``. To stream a long drive, iterate :func:`iter_matched` instead.
     """
-    wheelbase = vehicle.wheelbase_m
-    tyres = tyre_parameters(vehicle)
-    reach = 2.0 * max(t.radius_m for t in tyres.values())
-    need_lo = float(np.min(distance_m)) - wheelbase - reach
-    need_hi = float(np.max(distance_m)) + reach
-    x, left, right = _padded(profile_distance_m, left_height_m, right_height_m, need_lo, need_hi)
-    outside = (distance_m - wheelbase < profile_distance_m[0]) | (
-        distance_m > profile_distance_m[-1]
-    )
-    track_width = vehicle.axle("front").half_track_m * 2.0
-    model_of = vehicle_model(vehicle, model)
-    interval = float(np.median(np.diff(time_s)))
-
-    def run(deflection_m: np.ndarray | None):
-        # only what is returned outlives a pass: the slopes, the states and the accelerations
-        # (each (n, 4) or wider) are dropped as soon as possible
-        inputs = wheel_inputs(
-            x,
-            left,
-            right,
-            np.asarray(distance_m, dtype=float),
-            wheelbase,
-            front_tyre=tyres["front"],
-            rear_tyre=tyres["rear"],
-            model=tyre_model,
-            track_width_m=track_width,
-            deflection_m=deflection_m,
+    n = np.asarray(distance_m).size
+    load, height, length = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+    airborne, outside = np.empty((n, 4), bool), np.empty(n, bool)
+    for chunk in iter_matched(
+        vehicle,
+        model,
+        tyre_model,
+        time_s,
+        distance_m,
+        profile_distance_m,
+        left_height_m,
+        right_height_m,
+        chunk_samples,
+    ):
+        rows = slice(chunk.start, chunk.stop)
+        load[rows], airborne[rows], outside[rows] = (
+            chunk.load_N,
+            chunk.airborne,
+            chunk.outside_profile,
         )
-        height, length = inputs.height_m, inputs.contact_length_m
-        del inputs, deflection_m
-        response = simulate_inputs(
-            model_of, interval, height, np.gradient(height, interval, axis=0), accelerations=False
-        )
-        return height, length, response.contact_force_N, response.airborne
-
-    height, length, load, airborne = run(None)
-    if tyre_model in VARIABLE_LENGTH:
-        # the contact length follows the deflection, which follows the response: one
-        # fixed-point pass from the static length (tests/test_matched.py: a further pass
-        # changes the loads by less than 1 % RMS of their dynamic part)
-        deflection = [tyre_deflection_m(vehicle, load)]
-        del height, length, load, airborne
-        # popped, so that run() holds the only reference and frees it before simulating
-        height, length, load, airborne = run(deflection.pop())
+        height[rows], length[rows] = chunk.effective_height_m, chunk.contact_length_m
     return MatchedResult(load, airborne, outside, tyre_deflection_m(vehicle, load), height, length)
 
 

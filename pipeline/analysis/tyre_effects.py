@@ -103,21 +103,32 @@ def tyre_effects_table(
     for k, wheel in enumerate(schema.WHEELS):
         lengths = contact_length_distribution(deflection_m[:, k], front_tyre.radius_m)
         parts.append(lengths.assign(analysis="contact_length", wheel=wheel))
-    vehicle_models = sorted({model for model, _ in loads_by_model})
-    for vehicle_model in vehicle_models:
-        responses = {
-            tyre: loads for (model, tyre), loads in loads_by_model.items() if model == vehicle_model
-        }
-        if len(responses) < 2:
-            continue
-        for k, wheel in enumerate(schema.WHEELS):
-            table = response_difference_std({t: r[:, k] for t, r in responses.items()})
-            parts.append(
-                table.assign(
-                    analysis="response_difference", vehicle_model=vehicle_model, wheel=wheel
-                )
-            )
+    for vehicle_model in sorted({model for model, _ in loads_by_model}):
+        parts += _response_differences(vehicle_model, loads_by_model)
     table = pd.concat(parts, ignore_index=True)
     first = ["analysis", "track", "wheel", "vehicle_model", "model"]
     columns = [c for c in first if c in table] + [c for c in table.columns if c not in first]
     return table[columns]
+
+
+def _response_differences(
+    vehicle_model: str, loads_by_model: Mapping[tuple[str, str], np.ndarray]
+) -> list[pd.DataFrame]:
+    """The ``response_difference`` rows of one vehicle model, per wheel.
+
+    Accessed by key and local to this call, so that a lazy mapping (the stage's, read from
+    disk) holds one vehicle model's responses at a time.
+    """
+    responses = {
+        tyre: loads_by_model[(model, tyre)]
+        for model, tyre in loads_by_model
+        if model == vehicle_model
+    }
+    if len(responses) < 2:
+        return []
+    return [
+        response_difference_std({t: r[:, k] for t, r in responses.items()}).assign(
+            analysis="response_difference", vehicle_model=vehicle_model, wheel=wheel
+        )
+        for k, wheel in enumerate(schema.WHEELS)
+    ]

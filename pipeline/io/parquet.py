@@ -141,7 +141,9 @@ def read_table(
         table = pq.read_table(path, columns=columns, filters=list(filters))
     else:
         table = pq.read_table(path, columns=columns)
-    frame = table.to_pandas()
+    # one block per column and each Arrow column freed once converted: the read's peak is
+    # about one copy of the table, not two
+    frame = table.to_pandas(split_blocks=True, self_destruct=True)
     del table
     release_arrow_memory()
     return frame

@@ -14,6 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from pipeline import schema
+from pipeline.report.decimate import envelope
 
 WHEEL_COLOURS = {"FL": "#1f77b4", "FR": "#ff7f0e", "RL": "#2ca02c", "RR": "#d62728"}
 TRACK_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
@@ -52,7 +53,11 @@ def raw_signals_figure(signals: pd.DataFrame, sections: pd.DataFrame | None = No
     time = signals[schema.TIME].to_numpy()
     for ax, wheel in zip(axes, schema.WHEELS, strict=True):
         _shade_sections(ax, sections, "time")
-        ax.plot(time, signals[schema.volt(wheel)].to_numpy(), lw=0.3, color=WHEEL_COLOURS[wheel])
+        ax.plot(
+            *envelope(time, signals[schema.volt(wheel)].to_numpy()),
+            lw=0.3,
+            color=WHEEL_COLOURS[wheel],
+        )
         ax.set_ylabel(f"{wheel} [V]")
     axes[0].set_title("Raw gauge voltages")
     axes[-1].set_xlabel("time [s]")
@@ -66,12 +71,12 @@ def speed_sections_figure(signals: pd.DataFrame, sections: pd.DataFrame) -> Figu
     distance_km = signals[schema.DISTANCE].to_numpy() * 1e-3
     speed_kmh = signals[schema.SPEED].to_numpy() * 3.6
     _shade_sections(axes[0], sections, "time")
-    axes[0].plot(time, speed_kmh, lw=0.8, color="k")
+    axes[0].plot(*envelope(time, speed_kmh), lw=0.8, color="k")
     axes[0].set_xlabel("time [s]")
     axes[0].set_ylabel("speed [km/h]")
     axes[0].set_title("Speed plan and sections")
     _shade_sections(axes[1], sections, "distance")
-    axes[1].plot(distance_km, speed_kmh, lw=0.8, color="k")
+    axes[1].plot(*envelope(distance_km, speed_kmh), lw=0.8, color="k")
     for row in sections.itertuples(index=False):
         nominal = row.nominal_speed_kmh
         if np.isfinite(nominal):
@@ -91,8 +96,7 @@ def profile_figure(profile: pd.DataFrame, sections: pd.DataFrame | None = None) 
     _shade_sections(axes[0], sections, "distance")
     for track in schema.TRACKS:
         axes[0].plot(
-            x * 1e-3,
-            profile[schema.height(track)].to_numpy() * 1e3,
+            *envelope(x * 1e-3, profile[schema.height(track)].to_numpy() * 1e3),
             lw=0.3,
             color=TRACK_COLOURS[track],
             label=track,

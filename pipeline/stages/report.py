@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from pipeline import schema
@@ -38,13 +39,17 @@ def read_drive_tables(
         )
         for wheel, gauge in meta.strain.gauges.items()
     }
+    loads = [schema.load(w) for w in schema.WHEELS]
+    sds = [schema.load_sd(w) for w in schema.WHEELS]
+    # only the columns the report shows: a long drive's tables are large
+    columns = {"loads": [schema.TIME, *loads], "smoothed": [schema.TIME, *loads, *sds]}
     return DriveTables(
         drive_id=drive_id,
         vehicle_id=meta.vehicle_id,
         date=meta.date.isoformat(),
         road_name=meta.road_name,
         **{
-            name: read_table(paths.table(name, drive_id))
+            name: read_table(paths.table(name, drive_id), columns.get(name))
             for name in (
                 "signals",
                 "profile",
@@ -57,18 +62,31 @@ def read_drive_tables(
                 "comparison",
             )
         },
-        simulated=read_table(
-            paths.table("simulated", drive_id),
-            columns=None
-            if reference is None
-            else ["model", "tyre_model"] + [schema.load(w) for w in schema.WHEELS],
-            filters=None
-            if reference is None
-            else [("model", "=", reference[0]), ("tyre_model", "=", reference[1])],
-        ),
+        simulated=read_simulated(paths, drive_id, reference),
         quality=quality,
         calibrations=calibrations,
     )
+
+
+def read_simulated(
+    paths: Paths, drive_id: str, reference: tuple[str, str] | None = None
+) -> pd.DataFrame:
+    """``simulated``, or with ``reference`` only its rows, identifiers and loads.
+
+    The identifiers of the reference rows are categorical constants (a long drive has
+    millions of rows).
+    """
+    path = paths.table("simulated", drive_id)
+    if reference is None:
+        return read_table(path)
+    loads = [schema.load(w) for w in schema.WHEELS]
+    frame = read_table(
+        path, loads, filters=[("model", "=", reference[0]), ("tyre_model", "=", reference[1])]
+    )
+    codes = np.zeros(len(frame), dtype=np.int8)
+    frame.insert(0, "tyre_model", pd.Categorical.from_codes(codes, [reference[1]]))
+    frame.insert(0, "model", pd.Categorical.from_codes(codes, [reference[0]]))
+    return frame
 
 
 def write_drive_report(config: PipelineConfig, paths: Paths, drive_id: str) -> None:

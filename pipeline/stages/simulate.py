@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
-from pipeline.analysis.matched import simulate_matched, tyre_deflection_m, tyre_parameters
+from pipeline.analysis.matched import iter_matched, tyre_deflection_m, tyre_parameters
 from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
 from pipeline.io.drive import read_drive_meta
@@ -75,50 +75,55 @@ def combination_filter(model: str, tyre_model: str) -> list[tuple[str, str, str]
     return [("model", "=", model), ("tyre_model", "=", tyre_model)]
 
 
-def simulate_combination(
-    vehicle, model: str, tyre_model: str, time, distance, ids, x, left, right
-) -> tuple[pd.DataFrame, list[QualityRow]]:
-    """The ``simulated`` rows and the quality rows of one combination."""
-    result = simulate_matched(vehicle, model, tyre_model, time, distance, x, left, right)
-    rows = []
-    part = {
-        schema.TIME: time,
-        schema.DISTANCE: distance,
-        schema.SECTION_ID: ids,
-        "model": model,
-        "tyre_model": tyre_model,
-    }
-    for k, wheel in enumerate(schema.WHEELS):
-        part[schema.load(wheel)] = result.load_N[:, k]
-        part[f"{wheel}_airborne"] = result.airborne[:, k]
-        rows.append(
-            quality_row(
-                STAGE,
-                f"airborne {model}/{tyre_model}",
-                schema.load(wheel),
-                result.airborne[:, k],
-                "flagged",
-                "simulated wheel off the ground",
-            )
+def write_combination(
+    writer: TableWriter, vehicle, model: str, tyre_model: str, time, distance, ids, x, left, right
+) -> list[QualityRow]:
+    """Simulate one combination chunk by chunk into ``writer``; its quality rows."""
+    airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
+    outside = np.empty(time.size, dtype=bool)
+    for chunk in iter_matched(vehicle, model, tyre_model, time, distance, x, left, right):
+        rows = slice(chunk.start, chunk.stop)
+        part = {
+            schema.TIME: time[rows],
+            schema.DISTANCE: distance[rows],
+            schema.SECTION_ID: ids[rows],
+            "model": model,
+            "tyre_model": tyre_model,
+        }
+        for k, wheel in enumerate(schema.WHEELS):
+            part[schema.load(wheel)] = chunk.load_N[:, k]
+            part[f"{wheel}_airborne"] = chunk.airborne[:, k]
+        writer.write(pd.DataFrame(part, columns=simulated_columns()))
+        airborne[rows], outside[rows] = chunk.airborne, chunk.outside_profile
+    rows = [
+        quality_row(
+            STAGE,
+            f"airborne {model}/{tyre_model}",
+            schema.load(wheel),
+            airborne[:, k],
+            "flagged",
+            "simulated wheel off the ground",
         )
+        for k, wheel in enumerate(schema.WHEELS)
+    ]
     rows.append(
         quality_row(
             STAGE,
             f"beyond profile {model}/{tyre_model}",
             "profile",
-            result.outside_profile,
+            outside,
             "flagged",
             "a wheel beyond the profile ends (end heights held)",
         )
     )
-    return pd.DataFrame(part, columns=simulated_columns()), rows
+    return rows
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``simulate`` for one drive.
 
-    One combination at a time is simulated and streamed into ``simulated`` (memory: one
-    combination, not all of them); the tyre-effects table reads the loads back.
+    Each combination is simulated and streamed into ``simulated`` one chunk of samples at a
+    time (memory: one chunk, not the drive); the tyre-effects table reads the loads back.
     """
     meta = read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
@@ -140,12 +145,9 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     simulated_path = paths.table("simulated", drive_id)
     with TableWriter(simulated_path) as writer:
         for model, tyre_model in combinations:
-            part, part_rows = simulate_combination(
-                vehicle, model, tyre_model, time, distance, ids, x, left, right
+            rows += write_combination(
+                writer, vehicle, model, tyre_model, time, distance, ids, x, left, right
             )
-            writer.write(part)
-            rows += part_rows
-            del part
     # the first combination, unless the comparison's reference was simulated
     reference = (config.comparison.reference_model, config.comparison.reference_tyre_model)
     reference = reference if reference in combinations else combinations[0]

@@ -277,13 +277,15 @@ def contact_zone_geometry(
     with np.errstate(divide="ignore"):
         radius = 1.0 / np.abs(second)
     slope_angle = np.arctan(np.diff(h) / dx)
-    # tyre positions: curvature points i-half..i+half must exist (1 <= i-half, i+half <= n-2)
-    centres = np.arange(half + 1, x.size - half - 1)
+    # tyre positions i = half+1 .. n-half-2: curvature points i-half..i+half must exist
+    # (1 <= i-half, i+half <= n-2); slices rather than index arrays (profiles of tens of km
+    # on a 1 cm grid)
+    n = x.size
     window = np.lib.stride_tricks.sliding_window_view(radius, 2 * half + 1)
-    min_radius = window.min(axis=1)[centres - half - 1]
-    pitch = np.arctan((h[centres + half] - h[centres - half]) / (2 * half * dx))
-    in_zone_radius = radius[centres[0] - half - 1 : centres[-1] + half]
-    in_zone_slope = slope_angle[centres[0] - half : centres[-1] + half]
+    min_radius = window.min(axis=1)  # one row per tyre position
+    pitch = np.arctan((h[2 * half + 1 : n - 1] - h[1 : n - 2 * half - 1]) / (2 * half * dx))
+    in_zone_radius = radius  # curvature points 1..n-2: all lie in some contact zone
+    in_zone_slope = slope_angle[1 : n - 2]
     p = list(percentiles)
     return pd.DataFrame(
         {
