@@ -232,7 +232,10 @@ def test_warnings_carried_into_fit() -> None:
     frame.loc[5, "voltage_V"] = 10.0
     fit = fit_session(frame, source="s")
     assert fit.n_points == len(frame) - 1
-    assert any("converter limit" in w for w in fit.warnings)
+    assert any("converter limit" in w and "(rows 6)" in w for w in fit.warnings)
+    # read from a CSV file, rows are named by line number (header on line 1)
+    from_file = fit_session(frame, source="s", row_offset=2)
+    assert any("converter limit" in w and "(rows 7)" in w for w in from_file.warnings)
     only_up = fit_session(frame[frame["direction"] == "up"], source="s")
     assert not only_up.hysteresis and any("hysteresis cannot" in w for w in only_up.warnings)
     few = fit_session(_good_frame().iloc[:4], source="s")  # 0,100,200,300 kg up, one cycle

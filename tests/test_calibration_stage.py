@@ -77,7 +77,7 @@ def test_read_session_errors(repo: Paths, tmp_path) -> None:
         read_session(future, today=dt.date(2026, 12, 1))
     bad = tmp_path / "bad.csv"
     bad.write_text("load_kg,voltage_V,direction,cycle\n0,0.4,up,1\nten,1.2,up,1\n100,1.2,down,1\n")
-    with pytest.raises(InputError, match=r"row 2, column load_kg.*'ten'"):
+    with pytest.raises(InputError, match=r"row 3, column load_kg.*'ten'"):
         read_session(bad)
 
 

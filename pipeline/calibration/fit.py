@@ -273,6 +273,7 @@ def fit_session(
     settings: CalibrationSettings | None = None,
     gauge_id: str = "",
     session_date: dt.date | None = None,
+    row_offset: int = 1,
 ) -> CalibrationFit:
     """Fit the candidate models to one calibration session and keep the chosen one.
 
@@ -287,6 +288,10 @@ def fit_session(
         Criterion, highest order, full scale, converter limit. Defaults if omitted.
     gauge_id : str
     session_date : datetime.date, optional
+    row_offset : int
+        How rows are numbered in messages (see
+        :func:`~pipeline.calibration.session.validate_session`); 2 for a frame read from a CSV
+        file, so that rows are the file's line numbers.
 
     Returns
     -------
@@ -304,6 +309,7 @@ def fit_session(
         source=source,
         saturation_V=settings.saturation_V,
         saturation_margin_V=settings.saturation_margin_V,
+        row_offset=row_offset,
     )
     load = clean["load_N"].to_numpy(dtype=float)
     v = clean["voltage_V"].to_numpy(dtype=float)

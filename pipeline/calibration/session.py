@@ -2,7 +2,9 @@
 
 A session has one row per reading: ``load_kg`` or ``load_N`` (the standard load), ``voltage_V``,
 ``direction`` (``up`` while loading, ``down`` while unloading) and ``cycle`` (integer). Row
-numbers in error messages count data rows from 1 (the CSV header is not counted).
+numbers in messages are the frame's positions plus ``row_offset``: 1 (data rows counted from 1)
+for a table built in memory, 2 for a CSV read from a file, so that they are the file's line
+numbers (the header is line 1), as in every other input error of the pipeline.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ LOAD_COLUMNS: tuple[str, ...] = ("load_kg", "load_N")
 DIRECTIONS: dict[str, int] = {"up": 1, "down": -1}
 
 
-def _numeric(frame: pd.DataFrame, column: str, source: str) -> np.ndarray:
+def _numeric(frame: pd.DataFrame, column: str, source: str, row_offset: int) -> np.ndarray:
     raw = frame[column]
     values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
     bad = ~np.isfinite(values)
@@ -26,7 +28,7 @@ def _numeric(frame: pd.DataFrame, column: str, source: str) -> np.ndarray:
         position = int(np.flatnonzero(bad)[0])
         raise InputError(
             source,
-            f"row {position + 1}, column {column}",
+            f"row {position + row_offset}, column {column}",
             "a finite number",
             repr(raw.iloc[position]),
         )
@@ -39,6 +41,7 @@ def validate_session(
     source: str,
     saturation_V: float | None = None,
     saturation_margin_V: float = 1e-3,
+    row_offset: int = 1,
 ) -> tuple[pd.DataFrame, list[str]]:
     """Check a calibration session and convert it to SI.
 
@@ -61,6 +64,9 @@ def validate_session(
         Converter limit in V; None skips the saturation check.
     saturation_margin_V : float
         Margin below the limit, in V.
+    row_offset : int
+        Added to a 0-based frame position to name a row in messages: 1 counts data rows from
+        1, 2 gives the line number in a CSV file with one header line.
 
     Returns
     -------
@@ -85,8 +91,9 @@ def validate_session(
     if not present:
         raise InputError(source, "columns", "a load column load_kg or load_N", "neither")
     if len(present) == 2:
-        in_kg = _numeric(frame, "load_kg", source) * GRAVITY_MPS2
-        if not np.allclose(_numeric(frame, "load_N", source), in_kg, rtol=1e-9, atol=1e-9):
+        in_kg = _numeric(frame, "load_kg", source, row_offset) * GRAVITY_MPS2
+        in_N = _numeric(frame, "load_N", source, row_offset)
+        if not np.allclose(in_N, in_kg, rtol=1e-9, atol=1e-9):
             raise InputError(
                 source,
                 "columns",
@@ -94,22 +101,22 @@ def validate_session(
                 "load_kg and load_N that disagree",
             )
     load_column = present[0]
-    load = _numeric(frame, load_column, source)
+    load = _numeric(frame, load_column, source, row_offset)
     negative = np.flatnonzero(load < 0)
     if negative.size:
         raise InputError(
             source,
-            f"row {negative[0] + 1}, column {load_column}",
+            f"row {negative[0] + row_offset}, column {load_column}",
             "a load >= 0",
             repr(frame[load_column].iloc[negative[0]]),
         )
-    voltage = _numeric(frame, "voltage_V", source)
-    cycle_values = _numeric(frame, "cycle", source)
+    voltage = _numeric(frame, "voltage_V", source, row_offset)
+    cycle_values = _numeric(frame, "cycle", source, row_offset)
     fractional = np.flatnonzero(cycle_values != np.round(cycle_values))
     if fractional.size:
         raise InputError(
             source,
-            f"row {fractional[0] + 1}, column cycle",
+            f"row {fractional[0] + row_offset}, column cycle",
             "an integer cycle",
             repr(frame["cycle"].iloc[fractional[0]]),
         )
@@ -118,7 +125,7 @@ def validate_session(
     if unknown.size:
         raise InputError(
             source,
-            f"row {unknown[0] + 1}, column direction",
+            f"row {unknown[0] + row_offset}, column direction",
             "'up' or 'down'",
             repr(frame["direction"].iloc[unknown[0]]),
         )
@@ -138,7 +145,7 @@ def validate_session(
         clean.duplicated(subset=["load_N", "voltage_V", "direction", "cycle"], keep=False)
     )
     if duplicated.size:
-        rows = ", ".join(str(i + 1) for i in duplicated[:6])
+        rows = ", ".join(str(i + row_offset) for i in duplicated[:6])
         raise InputError(
             source,
             f"rows {rows}",
@@ -155,7 +162,7 @@ def validate_session(
                 "every reading saturated",
             )
         if saturated.any():
-            rows = ", ".join(str(i + 1) for i in np.flatnonzero(saturated)[:6])
+            rows = ", ".join(str(i + row_offset) for i in np.flatnonzero(saturated)[:6])
             warnings.append(
                 f"{int(saturated.sum())} reading(s) at the converter limit +-{saturation_V:g} V "
                 f"dropped (rows {rows})"

@@ -89,7 +89,12 @@ def _describe(fit: CalibrationFit) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run one ``calibrate`` action; returns the exit code."""
     from pipeline.calibration.fit import fit_session
-    from pipeline.io.calibration import check_session_date, read_gauge_fits, read_session
+    from pipeline.io.calibration import (
+        SESSION_ROW_OFFSET,
+        check_session_date,
+        read_gauge_fits,
+        read_session,
+    )
     from pipeline.stages import calibrate as stage
 
     paths = Paths.at(getattr(args, "root", None) or Path.cwd())
@@ -100,7 +105,11 @@ def run(args: argparse.Namespace) -> int:
         except ValueError:
             date = None
         fit = fit_session(
-            frame, source=str(args.data), settings=_settings(paths), session_date=date
+            frame,
+            source=str(args.data),
+            settings=_settings(paths),
+            session_date=date,
+            row_offset=SESSION_ROW_OFFSET,
         )
         _print(fit.summary(), args.json, [_describe(fit)])
         return 0
@@ -127,7 +136,12 @@ def run(args: argparse.Namespace) -> int:
     settings = _settings(paths)
     frame = read_session(args.data)
     fit_session(
-        frame, source=str(args.data), settings=settings, gauge_id=gauge_id, session_date=date
+        frame,
+        source=str(args.data),
+        settings=settings,
+        gauge_id=gauge_id,
+        session_date=date,
+        row_offset=SESSION_ROW_OFFSET,
     )  # the session must be usable before it is recorded
     target = paths.calibration_session(gauge_id, date.isoformat())
     if target.exists() and not args.force:

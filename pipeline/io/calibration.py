@@ -17,6 +17,9 @@ from pipeline.io.atomic import write_json
 from pipeline.io.parquet import write_table
 from pipeline.io.tables import decode_utf8
 
+#: Row numbers in messages about a session CSV are its line numbers: data starts on line 2.
+SESSION_ROW_OFFSET: int = 2
+
 #: Columns of ``processed/calibration/fits.parquet``, in order.
 FITS_COLUMNS: tuple[str, ...] = (
     "gauge_id",
@@ -79,7 +82,8 @@ def read_session(path: str | Path, *, today: dt.date | None = None) -> pd.DataFr
     pandas.DataFrame
         The validated session in SI (``load_N`` added, see
         :func:`pipeline.calibration.session.validate_session`); saturated readings are kept
-        here (the fit drops them with a warning).
+        here (the fit drops them with a warning). Pass ``row_offset=SESSION_ROW_OFFSET`` to
+        :func:`~pipeline.calibration.fit.fit_session` so that its messages name the same lines.
     """
     path = Path(path)
     if not path.is_file():
@@ -117,7 +121,7 @@ def read_session(path: str | Path, *, today: dt.date | None = None) -> pd.DataFr
             "comma-separated columns load_kg (or load_N), voltage_V, direction, cycle",
             f"one column {raw.columns[0]!r} (is the delimiter not a comma?)",
         )
-    clean, _ = validate_session(raw, source=str(path))
+    clean, _ = validate_session(raw, source=str(path), row_offset=SESSION_ROW_OFFSET)
     return clean
 
 

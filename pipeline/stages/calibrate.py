@@ -12,6 +12,7 @@ from pipeline.calibration.fit import CalibrationFit, fit_session
 from pipeline.calibration.settings import CalibrationSettings
 from pipeline.errors import InputError
 from pipeline.io.calibration import (
+    SESSION_ROW_OFFSET,
     read_gauge_fits,
     read_session,
     session_date,
@@ -45,7 +46,12 @@ def fit_gauge(
         source = str(file.relative_to(paths.root)) if file.is_relative_to(paths.root) else str(file)
         fits.append(
             fit_session(
-                frame, source=source, settings=settings, gauge_id=gauge_id, session_date=date
+                frame,
+                source=source,
+                settings=settings,
+                gauge_id=gauge_id,
+                session_date=date,
+                row_offset=SESSION_ROW_OFFSET,
             )
         )
     return fits
