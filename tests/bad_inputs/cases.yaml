@@ -274,15 +274,15 @@
 - {id: cal_load_columns_disagree, command: calibrate, session: both_load_columns_disagree.csv,
    error: [both_load_columns_disagree.csv, columns, both agreeing, disagree]}
 - {id: cal_unknown_direction, command: calibrate, session: unknown_direction.csv,
-   error: [unknown_direction.csv, "row 5, column direction", "'up' or 'down'", "'sideways'"]}
+   error: [unknown_direction.csv, "row 6, column direction", "'up' or 'down'", "'sideways'"]}
 - {id: cal_negative_load, command: calibrate, session: negative_load.csv,
-   error: [negative_load.csv, "row 3, column load_kg", a load >= 0, "'-100.000000'"]}
+   error: [negative_load.csv, "row 4, column load_kg", a load >= 0, "'-100.000000'"]}
 - {id: cal_text_voltage, command: calibrate, session: text_voltage.csv,
-   error: [text_voltage.csv, "row 7, column voltage_V", a finite number, "'1.7x'"]}
+   error: [text_voltage.csv, "row 8, column voltage_V", a finite number, "'1.7x'"]}
 - {id: cal_infinite_voltage, command: calibrate, session: infinite_voltage.csv,
-   error: [infinite_voltage.csv, "row 6, column voltage_V", a finite number, "'inf'"]}
+   error: [infinite_voltage.csv, "row 7, column voltage_V", a finite number, "'inf'"]}
 - {id: cal_fractional_cycle, command: calibrate, session: fractional_cycle.csv,
-   error: [fractional_cycle.csv, "row 4, column cycle", an integer cycle, "'1.5'"]}
+   error: [fractional_cycle.csv, "row 5, column cycle", an integer cycle, "'1.5'"]}
 - {id: cal_semicolon, command: calibrate, session: semicolon.csv,
    error: [semicolon.csv, line 1, comma-separated columns, delimiter not a comma]}
 - {id: cal_non_utf8, command: calibrate, session: non_utf8.csv,
