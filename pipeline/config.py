@@ -48,6 +48,11 @@ class AlignmentSettings:
     resolution_m: float = 0.05
     min_speed_mps: float = 5.0
     model: str = "quarter_car"
+    #: Refine the offset per window of drive distance (False: one offset for the drive).
+    local: bool = True
+    window_m: float = 250.0
+    local_search_m: float = 1.0
+    min_window_correlation: float = 0.5
 
 
 @dataclass(frozen=True)

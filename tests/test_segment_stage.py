@@ -4,12 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from pipeline import schema
-from pipeline.config import AlignmentSettings
-from pipeline.io.vehicle import read_vehicle_file
+from pipeline.commands.synth import SAMPLE_SPECS
+from pipeline.config import AlignmentSettings, load_config
+from pipeline.io.parquet import read_table
+from pipeline.io.vehicle import read_vehicle, read_vehicle_file
+from pipeline.paths import Paths
+from pipeline.stages import run_stage
+from pipeline.stages.roughness import matched_distance
 from pipeline.stages.segment import align_profile
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
@@ -48,3 +54,40 @@ def test_survey_offset_is_recovered_within_one_profile_sample(offset_m):
     assert abs(row["offset_m"] - offset_m) < spec.survey_interval_m
     assert row["peak_correlation"] > 0.7
     assert not row["at_search_limit"]
+
+
+def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sandbox):
+    # ingest integrates the GPS speed (10 Hz, with noise) into the drive distance, which wanders
+    # against the true distance; the survey is at true distance + 37.5 m. The generator knows
+    # the offset at every sample: true distance + survey offset - ingested distance.
+    paths = Paths.at(sandbox)
+    config = load_config(paths.params)
+    run_stage("ingest", config, paths, ["sample-expressway-b"])
+    nominal = read_vehicle(paths, "sample-sedan")
+    spec = next(s for s in SAMPLE_SPECS if s.drive_id == "sample-expressway-b")
+    truth = synthesize_drive(spec, nominal).truth
+    signals = read_table(paths.table("signals", spec.drive_id))
+    n = len(signals)
+    measured = pd.DataFrame({schema.load("FL"): truth.load_N[:n, 0]})
+    profile = read_table(paths.table("profile", spec.drive_id))
+    table = align_profile(nominal, signals, measured, profile, AlignmentSettings())
+
+    drive_x = signals[schema.DISTANCE].to_numpy()
+    true_offset = truth.distance_m[:n] + spec.survey_offset_m - drive_x
+    moving = signals[schema.SPEED].to_numpy() > 5.0
+    assert table["used"].all() and len(table) == 39  # 9.98 km of moving drive in 250 m windows
+    window_error = []
+    for _, row in table.iterrows():
+        inside = moving & (drive_x >= row["window_start_m"]) & (drive_x < row["window_end_m"])
+        # the window's estimate against the true offset averaged over the window
+        window_error.append(row["window_offset_m"] - true_offset[inside].mean())
+    assert np.sqrt(np.mean(np.square(window_error))) < 0.025
+    assert np.max(np.abs(window_error)) < 0.07
+    corrected = matched_distance(drive_x, table)
+    error_map = corrected - (truth.distance_m[:n] + spec.survey_offset_m - table["offset_m"][0])
+    error_global = true_offset - table["offset_m"][0]
+    # one offset leaves 0.19 m RMS (0.4 m at the end); the map follows the wander down to the
+    # part faster than one window (3 cm RMS measured)
+    assert np.sqrt(np.mean(error_global[moving] ** 2)) > 0.15
+    assert np.sqrt(np.mean(error_map[moving] ** 2)) < 0.045
+    assert np.max(np.abs(error_map[moving])) < 0.12

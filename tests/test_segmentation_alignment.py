@@ -10,6 +10,7 @@ from scipy.ndimage import gaussian_filter1d
 from pipeline.errors import InputError
 from pipeline.segmentation.alignment import (
     apply_offset,
+    estimate_distance_map,
     estimate_offset,
     grid_average,
     normalised_correlation,
@@ -21,10 +22,15 @@ NOISE_M = 0.5e-3
 SPEED_MPS = 60.0 / 3.6
 
 
-def iso8608_road(seed: int, class_gd_m3: float = 256e-6) -> tuple[np.ndarray, np.ndarray]:
+def iso8608_road(
+    seed: int,
+    class_gd_m3: float = 256e-6,
+    start_m: float = ROAD_START_M,
+    end_m: float = ROAD_END_M,
+) -> tuple[np.ndarray, np.ndarray]:
     """A random ISO 8608 road on a fine grid: Gd(n) = Gd(n0) (n / 0.1)^-2, 0.01-10 cycles/m."""
     rng = np.random.default_rng(seed)
-    x = np.arange(ROAD_START_M, ROAD_END_M, FINE_STEP_M)
+    x = np.arange(start_m, end_m, FINE_STEP_M)
     n = np.fft.rfftfreq(x.size, FINE_STEP_M)
     band = (n >= 0.01) & (n <= 10.0)
     gd = np.zeros_like(n)
@@ -229,3 +235,99 @@ def test_rejects_impossible_inputs() -> None:
         estimate_offset(x[:20], y[:20], x, y, max_offset_m=5.0, resolution_m=0.1)
     with pytest.raises(InputError, match="finite"):
         estimate_offset(x, np.where(x > 50, np.nan, y), x, y, max_offset_m=5.0, resolution_m=0.1)
+
+
+def wandering_views(seed: int = 11, warp=None) -> tuple[np.ndarray, ...]:
+    """Reference: 0-8000 m at 0.1 m. Shifted: a survey at 0.1 m whose axis wanders against the
+    reference's, ``shifted(x + warp(x)) = reference(x)``, as distance integrated from a speed
+    with a scale error and a slow drift does."""
+    rng = np.random.default_rng(seed + 1)
+    fine_x, road = iso8608_road(seed, start_m=-100.0, end_m=8500.0)
+    ref_x = np.linspace(0.0, 8000.0, 80001)
+    ref_y = np.interp(ref_x, fine_x, road) + rng.normal(0.0, NOISE_M, ref_x.size)
+    sft_x = np.arange(-50.0, 8200.0, 0.1)
+    warp = warp or globals()["warp"]
+    x_of_s = np.interp(sft_x, fine_x + warp(fine_x), fine_x)  # warp' << 1: monotone
+    sft_y = np.interp(x_of_s, fine_x, road) + rng.normal(0.0, NOISE_M, sft_x.size)
+    return ref_x, ref_y, sft_x, sft_y
+
+
+def warp(x: np.ndarray) -> np.ndarray:
+    """Offset in m at reference distance x: 20 m, a 1e-4 scale error and a 0.15 m wander."""
+    return 20.0 + 1e-4 * x + 0.15 * np.sin(2.0 * np.pi * x / 12000.0)
+
+
+def test_distance_map_follows_a_wandering_offset() -> None:
+    ref_x, ref_y, sft_x, sft_y = wandering_views()
+    found = estimate_distance_map(
+        ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, window_m=1000.0
+    )
+    assert found.used.size == 8 and found.used.all()
+    assert np.all(found.window_correlation > 0.9)
+    # each window's offset is the warp at its centre: the window mean of the linear part is
+    # exact, the sine's curvature over 1 km contributes < 2 mm
+    np.testing.assert_allclose(found.window_offset_m, warp(found.node_distance_m), atol=0.01)
+    x = np.linspace(found.node_distance_m[0], found.node_distance_m[-1], 2000)
+    # piecewise-linear between nodes 1 km apart: < 5 mm for this warp
+    assert np.max(np.abs(found.offset_at(x) - warp(x))) < 0.01
+    # one offset for the whole drive is decimetres wrong at its ends
+    assert np.max(np.abs(found.global_offset.offset_m - warp(ref_x))) > 0.3
+    assert np.all(np.diff(found.window_start_m) > 0)
+    np.testing.assert_allclose(found.window_end_m[:-1], found.window_start_m[1:])
+
+
+def test_distance_map_skips_a_window_without_a_match() -> None:
+    ref_x, ref_y, sft_x, sft_y = wandering_views()
+    noise = np.random.default_rng(3).normal(0.0, np.std(ref_y), ref_y.size)
+    ref_y = np.where((ref_x >= 3000.0) & (ref_x < 4000.0), noise, ref_y)
+    found = estimate_distance_map(
+        ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, window_m=1000.0
+    )
+    assert found.used.tolist() == [True, True, True, False, True, True, True, True]
+    assert found.window_correlation[3] < 0.5
+    # across the unmatched window the map interpolates between its neighbours 2 km apart: the
+    # chord of the sine there departs from it by at most A (2 pi / P)^2 (L / 2)^2 / 2 = 21 mm
+    x = np.linspace(3000.0, 4000.0, 101)
+    assert np.max(np.abs(found.offset_at(x) - warp(x))) < 0.025
+
+
+def test_distance_map_without_nodes_is_the_global_offset() -> None:
+    ref_x, ref_y, sft_x, sft_y = views(37.35)
+    found = estimate_distance_map(
+        ref_x,
+        ref_y,
+        sft_x,
+        sft_y,
+        max_offset_m=60.0,
+        resolution_m=0.1,
+        window_m=1000.0,
+        min_correlation=1.01,
+    )
+    assert found.used.size == 1 and not found.used.any()  # 2000 m: fewer than two windows
+    np.testing.assert_array_equal(found.offset_at([0.0, 500.0]), found.global_offset.offset_m)
+    halves = estimate_distance_map(
+        ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, window_m=900.0
+    )
+    assert halves.used.tolist() == [True, True]
+    np.testing.assert_allclose(halves.window_offset_m, 37.35, atol=0.05)
+    with pytest.raises(InputError, match="window_m"):
+        estimate_distance_map(
+            ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, window_m=0.0
+        )
+
+
+def test_distance_map_tracks_an_offset_drifting_beyond_the_local_search() -> None:
+    # a 0.1 % speed scale error: the offset drifts by 8 m over the drive, far beyond the
+    # +-1 m local search around the global offset; each 250 m window moves it by 0.25 m
+    def scale_error(x: np.ndarray) -> np.ndarray:
+        return 5.0 + 1e-3 * x
+
+    ref_x, ref_y, sft_x, sft_y = wandering_views(warp=scale_error)
+    found = estimate_distance_map(ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1)
+    assert found.used.size == 32 and found.used.all()
+    # 250 m of road, the offset changing by 0.25 m inside each window: about 1 cm sd
+    np.testing.assert_allclose(found.window_offset_m, scale_error(found.node_distance_m), atol=0.03)
+    x = np.linspace(found.node_distance_m[0], found.node_distance_m[-1], 2000)
+    assert np.max(np.abs(found.offset_at(x) - scale_error(x))) < 0.03
+    # without tracking, the windows beyond +-1 m of the global offset hit the search limit
+    assert abs(found.global_offset.offset_m - scale_error(ref_x)).max() > 3.0

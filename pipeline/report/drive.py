@@ -277,11 +277,19 @@ def build_drive_report(
     )
     page.heading("Road profile")
     align = tables.alignment.iloc[0]
+    nodes = tables.alignment[tables.alignment["used"]] if "used" in tables.alignment else []
     page.paragraph(
         f"Profile alignment: {align['method']}; offset {align['offset_m']:.3f} m"
         + (
             f", peak correlation {align['peak_correlation']:.3f}"
             if np.isfinite(align["peak_correlation"])
+            else ""
+        )
+        + (
+            f"; the car was placed on the profile by a distance map through {len(nodes)} of "
+            f"{len(tables.alignment)} windows, offsets {nodes['window_offset_m'].min():.3f} to "
+            f"{nodes['window_offset_m'].max():.3f} m"
+            if len(nodes)
             else ""
         )
         + "."

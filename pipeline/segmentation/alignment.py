@@ -346,3 +346,173 @@ def _check_positive(name: str, value: float) -> None:
         raise InputError(_SOURCE, name, "a finite value > 0", repr(value))
     if not (math.isfinite(value) and value > 0.0):
         raise InputError(_SOURCE, name, "a finite value > 0", repr(value))
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceMap:
+    """Offset between the two axes as a function of reference distance.
+
+    ``shifted(x + offset(x)) ~ reference(x)`` with ``offset`` piecewise linear through the
+    nodes, constant beyond the first and last node. Distance integrated from a speed signal
+    wanders against a survey's (speed scale error, noise integrated over kilometres): a single
+    offset that is right at one end of a long drive can be decimetres wrong at the other, which
+    decorrelates the short wavelengths that dominate the wheel loads at low speed.
+
+    Attributes
+    ----------
+    global_offset : OffsetEstimate
+        The offset of the whole signals (the search the windows refine).
+    window_start_m, window_end_m : ndarray, shape (w,)
+        Reference-axis limits of every window, m.
+    node_distance_m : ndarray, shape (w,)
+        Window centres on the reference axis (mid-point of the window's samples), m.
+    window_offset_m : ndarray, shape (w,)
+        Each window's own offset, m (NaN where it could not be estimated).
+    window_correlation : ndarray, shape (w,)
+        Peak correlation of each window (NaN where not estimated).
+    used : ndarray of bool, shape (w,)
+        Windows that are nodes of the map: correlation at least ``min_correlation`` and peak
+        not at the edge of the local search.
+    """
+
+    global_offset: OffsetEstimate
+    window_start_m: FloatArray
+    window_end_m: FloatArray
+    node_distance_m: FloatArray
+    window_offset_m: FloatArray
+    window_correlation: FloatArray
+    used: NDArray[np.bool_]
+
+    def offset_at(self, reference_distance_m: ArrayLike) -> FloatArray:
+        """Offset in m at reference distances (m): the map, or the global offset if no node."""
+        x = np.asarray(reference_distance_m, dtype=np.float64)
+        if not self.used.any():
+            return np.full(x.shape, self.global_offset.offset_m)
+        return np.interp(x, self.node_distance_m[self.used], self.window_offset_m[self.used])
+
+
+def estimate_distance_map(
+    reference_distance_m: ArrayLike,
+    reference_signal: ArrayLike,
+    shifted_distance_m: ArrayLike,
+    shifted_signal: ArrayLike,
+    *,
+    max_offset_m: float,
+    resolution_m: float,
+    window_m: float = 250.0,
+    local_search_m: float = 1.0,
+    min_correlation: float = 0.5,
+    band_wavelength_m: tuple[float, float] = (1.0, 30.0),
+) -> DistanceMap:
+    """Offset as a function of distance: one global search, then a local search per window.
+
+    1. :func:`estimate_offset` over the whole signals within ``+-max_offset_m`` gives ``g``.
+    2. The reference span is cut into ``w = max(1, floor(span / window_m))`` equal windows. For
+       each, :func:`estimate_offset` of the reference's samples in the window against the
+       shifted signal around them, within ``c +- local_search_m`` (``c`` rounded to the grid,
+       so that the cells of both signals stay aligned), gives the window's offset; first with
+       ``c = g`` for every window, then, from the best of those outward in both directions,
+       with ``c`` the offset of the nearest usable window already passed (tracking: the offset
+       may drift by ``local_search_m`` per window, any amount over the drive).
+    3. Windows whose peak correlation is at least ``min_correlation`` and not at the edge of
+       the local search are the nodes of the piecewise-linear :class:`DistanceMap`.
+
+    Parameters
+    ----------
+    reference_distance_m, reference_signal, shifted_distance_m, shifted_signal : array_like
+        As for :func:`estimate_offset`.
+    max_offset_m : float
+        Largest absolute global offset searched, m.
+    resolution_m : float
+        Grid spacing h, m.
+    window_m : float
+        Nominal window length on the reference axis, m (a window must be long enough for a
+        sharp correlation peak: hundreds of metres of road).
+    local_search_m : float
+        Largest departure of a window's offset from the global one, m.
+    min_correlation : float
+        Lowest peak correlation for a window to become a node.
+    band_wavelength_m : (float, float)
+        Band-pass of both signals, m (see :func:`estimate_offset`).
+
+    Returns
+    -------
+    DistanceMap
+
+    Raises
+    ------
+    InputError
+        As :func:`estimate_offset` for the global search, or for an impossible parameter.
+    """
+    ref_x, ref_y = _check_signal(reference_distance_m, reference_signal, "reference")
+    sft_x, sft_y = _check_signal(shifted_distance_m, shifted_signal, "shifted")
+    _check_positive("window_m", window_m)
+    _check_positive("local_search_m", local_search_m)
+    global_estimate = estimate_offset(
+        ref_x,
+        ref_y,
+        sft_x,
+        sft_y,
+        max_offset_m=max_offset_m,
+        resolution_m=resolution_m,
+        band_wavelength_m=band_wavelength_m,
+    )
+    n_windows = max(1, math.floor((ref_x[-1] - ref_x[0]) / window_m + 1e-9))
+    edges = np.linspace(ref_x[0], ref_x[-1], n_windows + 1)
+    margin = local_search_m + (band_wavelength_m[1] if math.isfinite(band_wavelength_m[1]) else 0)
+
+    def window(k: int, around_m: float) -> tuple[float, float, float, bool]:
+        """(node, offset, correlation, usable) of window k searched around ``around_m``."""
+        last = k == n_windows - 1
+        upper = (ref_x <= edges[k + 1]) if last else (ref_x < edges[k + 1])
+        inside = (ref_x >= edges[k]) & upper
+        nan = float("nan")
+        if np.count_nonzero(inside) < 2:
+            return nan, nan, nan, False
+        wx, wy = ref_x[inside], ref_y[inside]
+        node = 0.5 * (wx[0] + wx[-1])
+        if wx[-1] - wx[0] < 0.5 * (edges[k + 1] - edges[k]):
+            return node, nan, nan, False  # mostly standing or a gap: too little road
+        centre = round(around_m / resolution_m) * resolution_m  # keep both grids aligned
+        near = (sft_x >= wx[0] + centre - margin) & (sft_x <= wx[-1] + centre + margin)
+        try:
+            local = estimate_offset(
+                wx,
+                wy,
+                sft_x[near] - centre,
+                sft_y[near],
+                max_offset_m=local_search_m,
+                resolution_m=resolution_m,
+                band_wavelength_m=band_wavelength_m,
+            )
+        except InputError:
+            return node, nan, nan, False  # too little overlap or too short for the filter
+        usable = local.peak_correlation >= min_correlation and not local.at_search_limit
+        return node, centre + local.offset_m, local.peak_correlation, usable
+
+    # pass 1 around the global offset finds the best window; pass 2 tracks outward from it,
+    # each window searched around its neighbour's offset, so that an offset that drifts by
+    # more than local_search_m over the drive (a speed scale error) is still followed
+    first = [window(k, global_estimate.offset_m) for k in range(n_windows)]
+    scores = [c if ok else -np.inf for _, _, c, ok in first]
+    results: list[tuple[float, float, float, bool]] = list(first)
+    if np.isfinite(max(scores)):
+        anchor = int(np.argmax(scores))
+        for order in (range(anchor + 1, n_windows), range(anchor - 1, -1, -1)):
+            around = first[anchor][1]
+            for k in order:
+                results[k] = window(k, around)
+                if results[k][3]:
+                    around = results[k][1]
+    node, offset, correlation, used = (np.array(column) for column in zip(*results, strict=True))
+    node, offset, correlation = (a.astype(np.float64) for a in (node, offset, correlation))
+    used = used.astype(bool)
+    return DistanceMap(
+        global_offset=global_estimate,
+        window_start_m=edges[:-1].copy(),
+        window_end_m=edges[1:].copy(),
+        node_distance_m=node,
+        window_offset_m=offset,
+        window_correlation=correlation,
+        used=used,
+    )

@@ -13,13 +13,25 @@ from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.quality import measured_row, quality_frame
-from pipeline.segmentation.alignment import estimate_offset
+from pipeline.quality import QualityRow, measured_row, quality_frame
+from pipeline.segmentation.alignment import estimate_distance_map
 from pipeline.segmentation.sections import split_sections
 from pipeline.vehicle.parameters import VehicleParameters
 
 STAGE = "segment"
-ALIGNMENT_COLUMNS = ("method", "offset_m", "peak_correlation", "at_search_limit", "wheel")
+ALIGNMENT_COLUMNS = (
+    "method",
+    "offset_m",
+    "peak_correlation",
+    "at_search_limit",
+    "wheel",
+    "window_start_m",
+    "window_end_m",
+    "node_distance_m",
+    "window_offset_m",
+    "window_correlation",
+    "used",
+)
 
 
 def align_profile(
@@ -29,17 +41,23 @@ def align_profile(
     profile: pd.DataFrame,
     settings: AlignmentSettings,
 ) -> pd.DataFrame:
-    """Offset of the profile's distance origin, from measured vs simulated front-left loads.
+    """Offset of the profile's distance axis, from measured vs simulated front-left loads.
 
     The nominal vehicle is simulated over the profile as given (offset 0); a profile whose
     origin lies ``d`` before the drive's gives simulated loads shifted by ``d``, which the
-    cross-correlation of the measured and simulated loads (moving samples only) finds.
+    cross-correlation of the measured and simulated loads (moving samples only) finds. With
+    ``settings.local`` the offset is then refined per window of drive distance
+    (:func:`pipeline.segmentation.alignment.estimate_distance_map`): distance integrated from
+    speed wanders against the survey's by decimetres over a long drive.
 
     Returns
     -------
     DataFrame
-        One row: method, offset_m (profile distance = drive distance + offset_m),
-        peak_correlation, at_search_limit, wheel.
+        One row per window (one row without windows): ``method``, ``offset_m`` (the global
+        offset: profile distance = drive distance + offset_m), ``peak_correlation``,
+        ``at_search_limit``, ``wheel``, and per window ``window_start_m``, ``window_end_m``,
+        ``node_distance_m``, ``window_offset_m``, ``window_correlation`` and ``used`` (a node
+        of the distance map, see :func:`pipeline.stages.roughness.matched_distance`).
     """
     time = signals[schema.TIME].to_numpy()
     distance = signals[schema.DISTANCE].to_numpy()
@@ -58,21 +76,36 @@ def align_profile(
     moving[1:] &= np.diff(distance) > 0
     measured = smoothed[schema.load("FL")].to_numpy()
     usable = moving & np.isfinite(measured)
-    estimate = estimate_offset(
+    found = estimate_distance_map(
         distance[usable],
         measured[usable],
         distance[usable],
         simulated.load_N[usable, 0],
         max_offset_m=settings.max_offset_m,
         resolution_m=settings.resolution_m,
+        window_m=settings.window_m,
+        local_search_m=settings.local_search_m,
+        min_correlation=settings.min_window_correlation,
+    )
+    n = found.used.size
+    estimate = found.global_offset
+    used = found.used if settings.local else np.zeros(n, dtype=bool)
+    method = "measured vs simulated FL load cross-correlation" + (
+        f", refined per {settings.window_m:g} m window" if settings.local else ""
     )
     return pd.DataFrame(
         {
-            "method": ["measured vs simulated FL load cross-correlation"],
-            "offset_m": [float(estimate.offset_m)],
-            "peak_correlation": [float(estimate.peak_correlation)],
-            "at_search_limit": [bool(estimate.at_search_limit)],
-            "wheel": ["FL"],
+            "method": [method] * n,
+            "offset_m": np.full(n, float(estimate.offset_m)),
+            "peak_correlation": np.full(n, float(estimate.peak_correlation)),
+            "at_search_limit": np.full(n, bool(estimate.at_search_limit)),
+            "wheel": ["FL"] * n,
+            "window_start_m": found.window_start_m,
+            "window_end_m": found.window_end_m,
+            "node_distance_m": found.node_distance_m,
+            "window_offset_m": found.window_offset_m,
+            "window_correlation": found.window_correlation,
+            "used": used,
         }
     )
 
@@ -85,8 +118,32 @@ def no_alignment(reason: str) -> pd.DataFrame:
             "peak_correlation": [np.nan],
             "at_search_limit": [False],
             "wheel": [""],
+            "window_start_m": [np.nan],
+            "window_end_m": [np.nan],
+            "node_distance_m": [np.nan],
+            "window_offset_m": [np.nan],
+            "window_correlation": [np.nan],
+            "used": [False],
         }
     )
+
+
+def _window_rows(alignment: pd.DataFrame) -> list[QualityRow]:
+    """Quality rows of the per-window offsets: how far the drive's distance wanders."""
+    estimated = alignment["window_offset_m"].notna()
+    if not estimated.any():
+        return []
+    offsets = alignment.loc[estimated, "window_offset_m"]
+    n_used = int(alignment["used"].sum())
+    return [
+        measured_row(
+            STAGE,
+            "profile offset spread over windows (max - min)",
+            schema.DISTANCE,
+            float(offsets.max() - offsets.min()),
+            f"{n_used} of {len(alignment)} windows used as nodes of the distance map",
+        )
+    ]
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
@@ -126,6 +183,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
                 row["peak_correlation"],
                 "at search limit" if row["at_search_limit"] else "",
             ),
+            *_window_rows(alignment),
         ]
     )
     write_table(paths.table("sections", drive_id), sections)

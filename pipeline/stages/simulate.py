@@ -21,7 +21,7 @@ from pipeline.io.parquet import TableWriter, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame, quality_row
-from pipeline.stages.roughness import aligned_profile
+from pipeline.stages.roughness import aligned_profile, matched_distance
 
 STAGE = "simulate"
 
@@ -76,12 +76,27 @@ def combination_filter(model: str, tyre_model: str) -> list[tuple[str, str, str]
 
 
 def write_combination(
-    writer: TableWriter, vehicle, model: str, tyre_model: str, time, distance, ids, x, left, right
+    writer: TableWriter,
+    vehicle,
+    model: str,
+    tyre_model: str,
+    time,
+    distance,
+    ids,
+    x,
+    left,
+    right,
+    road_distance=None,
 ) -> list[QualityRow]:
-    """Simulate one combination chunk by chunk into ``writer``; its quality rows."""
+    """Simulate one combination chunk by chunk into ``writer``; its quality rows.
+
+    ``distance`` (drive distance, m) is written; the car is placed on the profile at
+    ``road_distance`` (m, on the profile's axis; default ``distance``).
+    """
     airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
     outside = np.empty(time.size, dtype=bool)
-    for chunk in iter_matched(vehicle, model, tyre_model, time, distance, x, left, right):
+    on_road = distance if road_distance is None else road_distance
+    for chunk in iter_matched(vehicle, model, tyre_model, time, on_road, x, left, right):
         rows = slice(chunk.start, chunk.stop)
         part = {
             schema.TIME: time[rows],
@@ -128,14 +143,13 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     meta = read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
     signals = read_table(paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE])
-    profile = aligned_profile(
-        read_table(paths.table("profile", drive_id)),
-        read_table(paths.table("alignment", drive_id)),
-    )
+    alignment = read_table(paths.table("alignment", drive_id))
+    profile = aligned_profile(read_table(paths.table("profile", drive_id)), alignment)
     sections = read_table(paths.table("sections", drive_id))
     time = signals[schema.TIME].to_numpy()
     distance = signals[schema.DISTANCE].to_numpy()
     del signals
+    on_road = matched_distance(distance, alignment)
     ids = section_index(time.size, sections)
     x = profile[schema.DISTANCE].to_numpy()
     left = profile[schema.height("left")].to_numpy()
@@ -146,7 +160,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     with TableWriter(simulated_path) as writer:
         for model, tyre_model in combinations:
             rows += write_combination(
-                writer, vehicle, model, tyre_model, time, distance, ids, x, left, right
+                writer, vehicle, model, tyre_model, time, distance, ids, x, left, right, on_road
             )
     # the first combination, unless the comparison's reference was simulated
     reference = (config.comparison.reference_model, config.comparison.reference_tyre_model)
