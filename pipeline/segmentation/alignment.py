@@ -463,18 +463,21 @@ def estimate_distance_map(
 
     def window(k: int, around_m: float) -> tuple[float, float, float, bool]:
         """(node, offset, correlation, usable) of window k searched around ``around_m``."""
-        last = k == n_windows - 1
-        upper = (ref_x <= edges[k + 1]) if last else (ref_x < edges[k + 1])
-        inside = (ref_x >= edges[k]) & upper
+        # both axes are non-decreasing: windows are index ranges
+        side = "right" if k == n_windows - 1 else "left"
+        lo, hi = np.searchsorted(ref_x, edges[k]), np.searchsorted(ref_x, edges[k + 1], side)
         nan = float("nan")
-        if np.count_nonzero(inside) < 2:
+        if hi - lo < 2:
             return nan, nan, nan, False
-        wx, wy = ref_x[inside], ref_y[inside]
+        wx, wy = ref_x[lo:hi], ref_y[lo:hi]
         node = 0.5 * (wx[0] + wx[-1])
         if wx[-1] - wx[0] < 0.5 * (edges[k + 1] - edges[k]):
             return node, nan, nan, False  # mostly standing or a gap: too little road
         centre = round(around_m / resolution_m) * resolution_m  # keep both grids aligned
-        near = (sft_x >= wx[0] + centre - margin) & (sft_x <= wx[-1] + centre + margin)
+        near = slice(
+            np.searchsorted(sft_x, wx[0] + centre - margin),
+            np.searchsorted(sft_x, wx[-1] + centre + margin, "right"),
+        )
         try:
             local = estimate_offset(
                 wx,
