@@ -8,6 +8,14 @@ ingest:
   max_speed_mps: 55.6              # 200 km/h: above it the unit is wrong (km/h read as m/s)
   max_abs_height_m: 0.5
   max_sample_interval_jitter: 0.05 # relative; strain must be sampled at a steady rate
+  max_dropout_s: 1.0               # longest run of missing voltages kept (flagged); longer: refused
+  standstill_speed_mps: 0.3        # below it the car stands
+  min_stop_s: 2.0                  # stops inside the drive at least this long are flagged
+  speed_gap_s: 1.0                 # speed-record gaps longer than this are flagged ...
+  max_speed_gap_s: 10.0            # ... and longer than this refused
+  max_profile_gap_m: 1.0           # survey gaps up to this length are filled (flagged)
+  min_profile_coverage: 0.5        # fraction of the drive's distance the survey must cover
+  min_speed_overlap: 0.5           # fraction of the strain time span the speed record must cover
 
 calibration:
   criterion: bic
@@ -23,6 +31,17 @@ segmentation:
   section_length_m: 2000.0
   speed_classes_kmh: [40.0, 60.0, 80.0, 100.0]
   steady_tolerance_kmh: 5.0
+
+alignment:                         # of a surveyed profile with the drive (segment stage)
+  enabled: true
+  max_offset_m: 100.0              # largest distance offset searched
+  resolution_m: 0.05
+  min_speed_mps: 5.0               # samples used for the cross-correlation
+  model: quarter_car               # simulated (point contact) against the measured FL load
+  local: true                      # refine per window: distance from speed wanders
+  window_m: 250.0
+  local_search_m: 1.0              # per window, around its neighbour's offset
+  min_window_correlation: 0.5      # a window below it is not a node of the distance map
 
 roughness:
   interval_m: 100.0

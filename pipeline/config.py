@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pipeline import preprocess
 from pipeline.errors import InputError
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import check_id
@@ -27,6 +28,22 @@ class IngestSettings:
     max_speed_mps: float = 55.6
     max_abs_height_m: float = 0.5
     max_sample_interval_jitter: float = 0.05
+    #: Longest run of missing voltages kept (flagged), s; longer runs are refused.
+    max_dropout_s: float = preprocess.MAX_DROPOUT_S
+    #: Speed below which the car stands still, m/s; stops inside the drive of at least
+    #: ``min_stop_s`` (s) are flagged.
+    standstill_speed_mps: float = preprocess.STANDSTILL_SPEED_MPS
+    min_stop_s: float = preprocess.MIN_STOP_S
+    #: Speed-record gaps longer than ``speed_gap_s`` (s) are flagged, beyond
+    #: ``max_speed_gap_s`` (s) refused.
+    speed_gap_s: float = preprocess.SPEED_GAP_S
+    max_speed_gap_s: float = preprocess.MAX_SPEED_GAP_S
+    #: Survey gaps up to this length (m) are filled and flagged, longer ones refused.
+    max_profile_gap_m: float = preprocess.MAX_PROFILE_GAP_M
+    #: Fractions: of the drive's distance a survey must cover, of the strain time span the
+    #: speed record must overlap.
+    min_profile_coverage: float = preprocess.MIN_PROFILE_COVERAGE
+    min_speed_overlap: float = preprocess.MIN_SPEED_OVERLAP
 
 
 @dataclass(frozen=True)

@@ -165,17 +165,20 @@ def check_speed_record(
     time_column: str,
     speed_column: str,
     row_offset: int,
+    min_overlap: float = MIN_SPEED_OVERLAP,
+    max_gap_s: float = MAX_SPEED_GAP_S,
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
 ) -> None:
     """Refuse a speed record that cannot give the drive's distance.
 
-    It must overlap the strain record over at least :data:`MIN_SPEED_OVERLAP` of the strain
-    time span (else the time units disagree), have no gap longer than
-    :data:`MAX_SPEED_GAP_S`, and show the car moving.
+    It must overlap the strain record over at least ``min_overlap`` (a fraction) of the strain
+    time span (else the time units disagree), have no gap longer than ``max_gap_s`` (s), and
+    reach ``standstill_speed_mps`` (m/s) somewhere: the car must move.
     """
     start = max(speed_time_s[0], strain_time_s[0])
     stop = min(speed_time_s[-1], strain_time_s[-1])
     span = strain_time_s[-1] - strain_time_s[0]
-    if span > 0 and max(stop - start, 0.0) < MIN_SPEED_OVERLAP * span:
+    if span > 0 and max(stop - start, 0.0) < min_overlap * span:
         raise InputError(
             source,
             f"column {time_column}",
@@ -184,31 +187,37 @@ def check_speed_record(
             f"[{speed_time_s[0]:.6g}, {speed_time_s[-1]:.6g}] s (a time-unit mismatch?)",
         )
     steps = np.diff(speed_time_s)
-    long = np.flatnonzero(steps > MAX_SPEED_GAP_S)
+    long = np.flatnonzero(steps > max_gap_s)
     if long.size:
         i = int(long[0]) + 1
         raise InputError(
             source,
             f"row {i + row_offset}, column {time_column}",
-            f"speed samples at most {MAX_SPEED_GAP_S:g} s apart",
+            f"speed samples at most {max_gap_s:g} s apart",
             f"a gap of {steps[long[0]]:.6g} s",
         )
-    if not np.any(speed_mps >= STANDSTILL_SPEED_MPS):
+    if not np.any(speed_mps >= standstill_speed_mps):
         raise InputError(
             source,
             f"column {speed_column}",
-            f"a drive that moves (a speed of at least {STANDSTILL_SPEED_MPS:g} m/s)",
+            f"a drive that moves (a speed of at least {standstill_speed_mps:g} m/s)",
             f"at most {np.max(speed_mps):.3g} m/s throughout",
         )
 
 
-def stops_inside(time_s: np.ndarray, speed_mps: np.ndarray, min_stop_s: float) -> np.ndarray:
-    """Mask of samples in stops of at least ``min_stop_s`` between the first and last motion.
+def stops_inside(
+    time_s: np.ndarray,
+    speed_mps: np.ndarray,
+    min_stop_s: float,
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+) -> np.ndarray:
+    """Mask of samples in stops of at least ``min_stop_s`` (s) between the first and last
+    motion, the car standing below ``standstill_speed_mps`` (m/s).
 
     The standstills at the two ends of a drive are expected (they give the zero loads); a stop
     in the middle is flagged so that the report shows it.
     """
-    slow = speed_mps < STANDSTILL_SPEED_MPS
+    slow = speed_mps < standstill_speed_mps
     moving = np.flatnonzero(~slow)
     mask = np.zeros(time_s.size, dtype=bool)
     if moving.size == 0:
@@ -244,11 +253,17 @@ def build_signals(
     volts_V: dict[str, np.ndarray],
     speed_time_s: np.ndarray,
     speed_mps: np.ndarray,
+    *,
+    speed_gap_s: float = SPEED_GAP_S,
+    min_stop_s: float = MIN_STOP_S,
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
 ) -> SignalsResult:
     """Put voltages and speed on the strain time base and integrate distance.
 
     Strain samples outside the time span of the speed record have no speed: they are dropped and
-    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts.
+    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts. Samples in
+    speed gaps longer than ``speed_gap_s`` (s) and in stops of at least ``min_stop_s`` (s) below
+    ``standstill_speed_mps`` (m/s) inside the drive are flagged.
 
     Returns
     -------
@@ -275,9 +290,9 @@ def build_signals(
             STAGE,
             "speed record gap",
             schema.SPEED,
-            speed_gap_mask(speed_time_s, time_s),
+            speed_gap_mask(speed_time_s, time_s, speed_gap_s),
             "flagged",
-            f"strain samples in speed gaps longer than {SPEED_GAP_S:g} s (speed interpolated)",
+            f"strain samples in speed gaps longer than {speed_gap_s:g} s (speed interpolated)",
         )
     )
     rows.append(
@@ -285,10 +300,10 @@ def build_signals(
             STAGE,
             "standstill inside the drive",
             schema.SPEED,
-            stops_inside(time_s, speed, MIN_STOP_S),
+            stops_inside(time_s, speed, min_stop_s, standstill_speed_mps),
             "flagged",
-            f"strain samples in stops of at least {MIN_STOP_S:g} s between the first and last "
-            f"motion (speed below {STANDSTILL_SPEED_MPS:g} m/s)",
+            f"strain samples in stops of at least {min_stop_s:g} s between the first and last "
+            f"motion (speed below {standstill_speed_mps:g} m/s)",
         )
     )
     frame = {
@@ -313,9 +328,14 @@ def build_signals(
 
 
 def check_profile_coverage(
-    profile_distance_m: np.ndarray, drive_distance_m: float, *, source: str, column: str
+    profile_distance_m: np.ndarray,
+    drive_distance_m: float,
+    *,
+    source: str,
+    column: str,
+    min_coverage: float = MIN_PROFILE_COVERAGE,
 ) -> None:
-    """Refuse a survey covering less than :data:`MIN_PROFILE_COVERAGE` of ``[0, drive]``.
+    """Refuse a survey covering less than ``min_coverage`` (a fraction) of ``[0, drive]``.
 
     A drive much longer than its profile means a unit disagrees (km/h read as m/s gives 3.6
     times the distance; a distance axis in mm read as m a profile 1000 times too long still
@@ -325,11 +345,11 @@ def check_profile_coverage(
         return
     low, high = float(profile_distance_m[0]), float(profile_distance_m[-1])
     covered = max(min(high, drive_distance_m) - max(low, 0.0), 0.0)
-    if covered < MIN_PROFILE_COVERAGE * drive_distance_m:
+    if covered < min_coverage * drive_distance_m:
         raise InputError(
             source,
             f"column {column}",
-            f"a profile covering at least {MIN_PROFILE_COVERAGE:.0%} of the drive's "
+            f"a profile covering at least {min_coverage:.0%} of the drive's "
             f"{drive_distance_m:.6g} m (integrated speed)",
             f"[{low:.6g}, {high:.6g}] m (a speed or distance unit mismatch?)",
         )
@@ -421,6 +441,7 @@ def profile_from_time_axis(
     signals: pd.DataFrame,
     *,
     sample_interval_m: float,
+    max_gap_m: float = MAX_PROFILE_GAP_M,
 ) -> ProfileResult:
     """Heights measured on the car (time axis) -> a profile on a regular distance grid.
 
@@ -482,13 +503,13 @@ def profile_from_time_axis(
         )
     x = distance[keep]
     steps = np.diff(x)
-    too_long = np.flatnonzero(steps > MAX_PROFILE_GAP_M)
+    too_long = np.flatnonzero(steps > max_gap_m)
     if too_long.size:
         k = int(too_long[0])
         raise InputError(
             "road heights",
             f"time {height_time_s[keep][k + 1]:.6g} s",
-            f"height samples at most {MAX_PROFILE_GAP_M:g} m of travel apart",
+            f"height samples at most {max_gap_m:g} m of travel apart",
             f"a gap of {steps[k]:.4g} m after {x[k]:.6g} m",
         )
     grid = np.arange(np.ceil(x[0] / sample_interval_m), np.floor(x[-1] / sample_interval_m) + 1)

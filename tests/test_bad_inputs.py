@@ -128,6 +128,11 @@ def _arguments(case: dict, root: Path, tmp_path: Path) -> list[str]:
 
 def _prepare(case: dict, tmp_path: Path) -> tuple[Path, list[str]]:
     root = _repository(tmp_path / "repo")
+    if "params" in case:  # a case may change limits in params.yaml, section by section
+        params = yaml.safe_load((root / "params.yaml").read_text())
+        for section, values in case["params"].items():
+            params.setdefault(section, {}).update(values)
+        (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     for edit in case.get("edits", []):
         _apply(root / "raw" / "drives" / DRIVE, edit)
     return root, _arguments(case, root, tmp_path)

@@ -5,7 +5,7 @@ Pure compute (arrays in SI units in; arrays, DataFrames or result dataclasses ou
 - :mod:`.distance`: :func:`resample_speed`, :func:`distance_from_speed`;
 - :mod:`.sections`: :class:`SectionSettings`, :func:`split_sections`;
 - :mod:`.alignment`: :func:`estimate_offset` (returns :class:`OffsetEstimate`),
-  :func:`apply_offset`.
+  :func:`apply_offset`, :func:`estimate_distance_map` (returns :class:`DistanceMap`).
 """
 
 from pipeline.segmentation.alignment import OffsetEstimate, apply_offset, estimate_offset

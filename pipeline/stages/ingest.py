@@ -64,6 +64,7 @@ def ingest_drive(paths: Paths, drive_id: str, settings: IngestSettings) -> Inges
             source=str(strain.file),
             column=column,
             row_offset=_row_offset(strain.file),
+            max_dropout_s=settings.max_dropout_s,
         )
 
     raw_speed = read_numeric_columns(speed.file, [speed.time_column, speed.column])
@@ -93,9 +94,20 @@ def ingest_drive(paths: Paths, drive_id: str, settings: IngestSettings) -> Inges
         time_column=speed.time_column,
         speed_column=speed.column,
         row_offset=_row_offset(speed.file),
+        min_overlap=settings.min_speed_overlap,
+        max_gap_s=settings.max_speed_gap_s,
+        standstill_speed_mps=settings.standstill_speed_mps,
     )
 
-    signals = preprocess.build_signals(strain_time, volts, speed_time, speed_mps)
+    signals = preprocess.build_signals(
+        strain_time,
+        volts,
+        speed_time,
+        speed_mps,
+        speed_gap_s=settings.speed_gap_s,
+        min_stop_s=settings.min_stop_s,
+        standstill_speed_mps=settings.standstill_speed_mps,
+    )
     profile = _read_profile(meta, settings, signals.signals)
     quality = quality_frame([*signals.quality, *profile.quality])
     return IngestResult(meta, signals.signals, profile.profile, quality)
@@ -142,13 +154,18 @@ def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFra
         )
     if road.axis_is_time:
         return preprocess.profile_from_time_axis(
-            axis, heights, signals, sample_interval_m=PROFILE_INTERVAL_M
+            axis,
+            heights,
+            signals,
+            sample_interval_m=PROFILE_INTERVAL_M,
+            max_gap_m=settings.max_profile_gap_m,
         )
     preprocess.check_profile_coverage(
         axis,
         float(signals[schema.DISTANCE].iloc[-1]),
         source=str(road.file),
         column=road.axis_column,
+        min_coverage=settings.min_profile_coverage,
     )
     return preprocess.profile_from_distance_axis(
         axis,
@@ -156,6 +173,7 @@ def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFra
         source=str(road.file),
         column=road.axis_column,
         row_offset=_row_offset(road.file),
+        max_gap_m=settings.max_profile_gap_m,
     )
 
 

@@ -175,6 +175,23 @@
 - id: strain_long_dropout
   edits: [{op: cells, file: strain.csv, column: FL_V, lines: [1002, 1401], value: ""}]
   error: [strain.csv, "rows 1002-1401, column FL_V", dropouts (missing values) of at most 1 s, 400 missing samples (2 s)]
+- id: strain_long_dropout_allowed_in_params
+  # the same 2 s dropout with ingest.max_dropout_s: 3 in params.yaml: usable, flagged
+  params: {ingest: {max_dropout_s: 3.0}}
+  edits: [{op: cells, file: strain.csv, column: FL_V, lines: [1002, 1401], value: ""}]
+  warning: [missing voltage, FL_volt_V, 400 samples flagged]
+  quality: {check: missing voltage, column: FL_volt_V, n_affected: 400}
+- id: strain_short_dropout_refused_in_params
+  # 0.1 s of empty cells with ingest.max_dropout_s: 0.05
+  params: {ingest: {max_dropout_s: 0.05}}
+  edits: [{op: cells, file: strain.csv, column: FL_V, lines: [1002, 1021], value: ""}]
+  error: [strain.csv, "rows 1002-1021, column FL_V", of at most 0.05 s, 20 missing samples (0.1 s)]
+- id: speed_gap_flag_limit_in_params
+  # speed rows 101-102 deleted: a 0.3 s gap, flagged with ingest.speed_gap_s: 0.2 (default 1 s)
+  params: {ingest: {speed_gap_s: 0.2}}
+  edits: [{op: delete_lines, file: speed.csv, lines: [101, 102]}]
+  warning: [speed record gap, speed_mps]
+  quality: {check: speed record gap, column: speed_mps, n_affected: 59}
 - id: speed_zero_in_the_middle
   # the car stops from 9.8 s to 15.8 s: 1201 strain samples at 200 Hz, flagged
   edits: [{op: cells, file: speed.csv, column: speed_kmh, lines: [100, 160], value: "0.0"}]
