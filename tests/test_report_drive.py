@@ -103,3 +103,22 @@ def test_page_needs_no_favicon_request_and_escapes_text():
     html = Page("<drive & co>").render()
     assert '<link rel="icon" href="data:,">' in html
     assert "&lt;drive &amp; co&gt;" in html
+
+
+def test_alignment_figure_marks_the_nodes_and_the_global_offset():
+    from pipeline.report.figures import alignment_figure
+
+    table = pd.DataFrame(
+        {
+            "offset_m": 37.2,
+            "node_distance_m": [125.0, 375.0, 625.0],
+            "window_offset_m": [37.4, np.nan, 37.1],
+            "used": [True, False, True],
+        }
+    )
+    ax = alignment_figure(table).axes[0]
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    np.testing.assert_allclose(lines["window offset (map node)"].get_xdata(), [0.125, 0.625])
+    np.testing.assert_allclose(lines["window offset (map node)"].get_ydata(), [37.4, 37.1])
+    assert "window not used" in lines
+    np.testing.assert_allclose(lines["global offset"].get_ydata(), [37.2, 37.2])

@@ -294,6 +294,12 @@ def build_drive_report(
         )
         + "."
     )
+    if len(nodes):
+        add(
+            "alignment.png",
+            figures.alignment_figure(tables.alignment),
+            "Offset of the profile's distance against the drive's, per window",
+        )
     add(
         "profile.png",
         figures.profile_figure(tables.profile, tables.sections),

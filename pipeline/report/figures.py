@@ -146,6 +146,29 @@ def loads_figure(loads: pd.DataFrame, smoothed: pd.DataFrame, window_s: float = 
     return figure
 
 
+def alignment_figure(alignment: pd.DataFrame) -> Figure:
+    """Profile offset per window along the drive: the distance map, and the global offset.
+
+    ``alignment`` is the segment stage's table (one row per window; ``used`` marks the nodes).
+    """
+    figure, axes = new_figure(10, 3, rows=1)
+    ax = axes[0]
+    used = alignment["used"].to_numpy(dtype=bool)
+    node_km = alignment["node_distance_m"].to_numpy() * 1e-3
+    offset_m = alignment["window_offset_m"].to_numpy()
+    ax.plot(node_km[used], offset_m[used], "o-", ms=3, lw=1, label="window offset (map node)")
+    if (~used).any():
+        ax.plot(node_km[~used], offset_m[~used], "x", color="0.5", label="window not used")
+    ax.axhline(
+        float(alignment["offset_m"].iloc[0]), color="k", lw=0.8, ls="--", label="global offset"
+    )
+    ax.set_xlabel("drive distance [km]")
+    ax.set_ylabel("profile offset [m]")
+    ax.set_title("Profile distance - drive distance, per window")
+    ax.legend(loc="best", fontsize=8)
+    return figure
+
+
 def roughness_figure(intervals: pd.DataFrame, roughness: pd.DataFrame) -> Figure:
     """IRI per interval along the drive for each track, with the section values."""
     figure, axes = new_figure(10, 4, rows=1)
