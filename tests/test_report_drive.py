@@ -122,3 +122,33 @@ def test_alignment_figure_marks_the_nodes_and_the_global_offset():
     np.testing.assert_allclose(lines["window offset (map node)"].get_ydata(), [37.4, 37.1])
     assert "window not used" in lines
     np.testing.assert_allclose(lines["global offset"].get_ydata(), [37.2, 37.2])
+
+
+def test_alignment_section_warns_without_a_match_and_draws_the_map_with_one():
+    from pipeline.report.drive import add_alignment
+
+    def table(peak: float, used: list[bool]) -> pd.DataFrame:
+        return pd.DataFrame(
+            {
+                "method": "m",
+                "offset_m": 37.2,
+                "peak_correlation": peak,
+                "node_distance_m": [125.0, 375.0],
+                "window_offset_m": [37.4, 37.1],
+                "used": used,
+            }
+        )
+
+    for peak, used, warned, drawn in [
+        (0.12, [False, False], True, False),
+        (0.12, [True, True], False, True),  # a drifting offset: the windows still match
+        (0.88, [True, True], False, True),
+    ]:
+        page, added = Page("t"), []
+        add_alignment(
+            page, lambda name, figure, alt, seen=added: seen.append(name), table(peak, used)
+        )
+        text = page.render()
+        assert ("Warning: the alignment" in text) == warned
+        assert (added == ["alignment.png"]) == drawn
+        assert ("distance map through 2 of 2 windows" in text) == drawn

@@ -91,3 +91,20 @@ def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sand
     assert np.sqrt(np.mean(error_global[moving] ** 2)) > 0.15
     assert np.sqrt(np.mean(error_map[moving] ** 2)) < 0.045
     assert np.max(np.abs(error_map[moving])) < 0.12
+
+
+def test_quality_rows_give_the_spread_and_the_distance_scale_of_the_map():
+    from pipeline.stages.segment import _window_rows
+
+    nodes = np.array([125.0, 375.0, 625.0, 875.0])
+    table = pd.DataFrame(
+        {
+            "node_distance_m": nodes,
+            "window_offset_m": 5.0 + 1e-3 * nodes + np.array([0.0, 0.0, 9.0, 0.0]),
+            "used": [True, True, False, True],  # the outlier is not a node
+        }
+    )
+    spread, scale = _window_rows(table)
+    assert spread.value == pytest.approx(0.75) and "3 of 4 windows" in spread.detail
+    assert scale.value == pytest.approx(1e-3, rel=1e-9)
+    assert _window_rows(table.assign(used=False)) == []

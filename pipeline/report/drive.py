@@ -61,6 +61,9 @@ def calibration_table(calibrations: dict[str, CalibrationFit]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: Below this peak correlation the profile alignment is reported as not found.
+WEAK_ALIGNMENT = 0.5
+
 SECTION_COLUMNS = [
     "section_id",
     "start_m",
@@ -222,6 +225,44 @@ def add_load_spectra(
             )
 
 
+def add_alignment(page: Page, add, alignment: pd.DataFrame) -> None:
+    """The profile-alignment paragraph, a warning when the match is weak, and the distance map.
+
+    ``add(name, figure, alt)`` places a figure (as in :func:`build_drive_report`).
+    """
+    align = alignment.iloc[0]
+    nodes = alignment[alignment["used"]] if "used" in alignment else []
+    page.paragraph(
+        f"Profile alignment: {align['method']}; offset {align['offset_m']:.3f} m"
+        + (
+            f", peak correlation {align['peak_correlation']:.3f}"
+            if np.isfinite(align["peak_correlation"])
+            else ""
+        )
+        + (
+            f"; the car was placed on the profile by a distance map through {len(nodes)} of "
+            f"{len(alignment)} windows, offsets {nodes['window_offset_m'].min():.3f} to "
+            f"{nodes['window_offset_m'].max():.3f} m"
+            if len(nodes)
+            else ""
+        )
+        + "."
+    )
+    weak = np.isfinite(align["peak_correlation"]) and align["peak_correlation"] < WEAK_ALIGNMENT
+    if weak and not len(nodes):
+        page.paragraph(
+            f"Warning: the alignment's peak correlation is below {WEAK_ALIGNMENT:g}; the "
+            "profile may not be the road driven, or the drive's distance scale is wrong (a "
+            "speed unit?). The simulated loads are not matched to the measured ones."
+        )
+    if len(nodes):
+        add(
+            "alignment.png",
+            figures.alignment_figure(alignment),
+            "Offset of the profile's distance against the drive's, per window",
+        )
+
+
 def build_drive_report(
     tables: DriveTables, model: str, tyre_model: str
 ) -> tuple[str, dict[str, bytes]]:
@@ -276,30 +317,7 @@ def build_drive_report(
         "Calibrated and Kalman-smoothed wheel loads with 95 % band",
     )
     page.heading("Road profile")
-    align = tables.alignment.iloc[0]
-    nodes = tables.alignment[tables.alignment["used"]] if "used" in tables.alignment else []
-    page.paragraph(
-        f"Profile alignment: {align['method']}; offset {align['offset_m']:.3f} m"
-        + (
-            f", peak correlation {align['peak_correlation']:.3f}"
-            if np.isfinite(align["peak_correlation"])
-            else ""
-        )
-        + (
-            f"; the car was placed on the profile by a distance map through {len(nodes)} of "
-            f"{len(tables.alignment)} windows, offsets {nodes['window_offset_m'].min():.3f} to "
-            f"{nodes['window_offset_m'].max():.3f} m"
-            if len(nodes)
-            else ""
-        )
-        + "."
-    )
-    if len(nodes):
-        add(
-            "alignment.png",
-            figures.alignment_figure(tables.alignment),
-            "Offset of the profile's distance against the drive's, per window",
-        )
+    add_alignment(page, add, tables.alignment)
     add(
         "profile.png",
         figures.profile_figure(tables.profile, tables.sections),

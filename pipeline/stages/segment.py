@@ -129,21 +129,36 @@ def no_alignment(reason: str) -> pd.DataFrame:
 
 
 def _window_rows(alignment: pd.DataFrame) -> list[QualityRow]:
-    """Quality rows of the per-window offsets: how far the drive's distance wanders."""
-    estimated = alignment["window_offset_m"].notna()
-    if not estimated.any():
+    """Quality rows of the distance map: how far and how steadily the drive's distance wanders.
+
+    The scale difference is the least-squares slope of the nodes' offsets against drive
+    distance: survey distance per drive distance - 1 (e.g. a speed sensor's scale error).
+    """
+    nodes = alignment[alignment["used"]]
+    if nodes.empty:
         return []
-    offsets = alignment.loc[estimated, "window_offset_m"]
-    n_used = int(alignment["used"].sum())
-    return [
+    offsets = nodes["window_offset_m"].to_numpy(dtype=float)
+    rows = [
         measured_row(
             STAGE,
             "profile offset spread over windows (max - min)",
             schema.DISTANCE,
             float(offsets.max() - offsets.min()),
-            f"{n_used} of {len(alignment)} windows used as nodes of the distance map",
+            f"{len(nodes)} of {len(alignment)} windows used as nodes of the distance map",
         )
     ]
+    if len(nodes) >= 3:
+        slope = np.polyfit(nodes["node_distance_m"].to_numpy(dtype=float), offsets, 1)[0]
+        rows.append(
+            measured_row(
+                STAGE,
+                "distance scale difference (survey / drive - 1)",
+                schema.DISTANCE,
+                float(slope),
+                "slope of the window offsets against drive distance (a speed scale error)",
+            )
+        )
+    return rows
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
