@@ -92,6 +92,18 @@ def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sand
     assert np.sqrt(np.mean(error_map[moving] ** 2)) < 0.045
     assert np.max(np.abs(error_map[moving])) < 0.12
 
+    # the same drive with a wheel-speed-like 1 % scale error on the drive's distance: the
+    # offset now drifts by 100 m over the drive; the scale search finds it and the map
+    # follows it as closely as without the error
+    stretched = signals.assign(
+        **{schema.DISTANCE: 1.01 * drive_x, schema.SPEED: 1.01 * signals[schema.SPEED]}
+    )
+    table = align_profile(nominal, stretched, measured, profile, AlignmentSettings())
+    assert table["used"].mean() > 0.9
+    where = matched_distance(1.01 * drive_x, table) + table["offset_m"][0]
+    error = where - (truth.distance_m[:n] + spec.survey_offset_m)
+    assert np.sqrt(np.mean(error[moving] ** 2)) < 0.045
+
 
 def test_quality_rows_give_the_spread_and_the_distance_scale_of_the_map():
     from pipeline.stages.segment import _window_rows
@@ -108,3 +120,28 @@ def test_quality_rows_give_the_spread_and_the_distance_scale_of_the_map():
     assert spread.value == pytest.approx(0.75) and "3 of 4 windows" in spread.detail
     assert scale.value == pytest.approx(1e-3, rel=1e-9)
     assert _window_rows(table.assign(used=False)) == []
+
+
+def test_profile_and_drive_distance_are_inverse_through_the_map():
+    from pipeline.stages.roughness import drive_distance, profile_distance
+
+    nodes = np.array([125.0, 375.0, 625.0])
+    mapped = pd.DataFrame(
+        {
+            "offset_m": 37.0,
+            "node_distance_m": nodes,
+            "window_offset_m": 37.0 - 0.01 * nodes,  # a 1 % scale difference
+            "used": True,
+        }
+    )
+    constant = pd.DataFrame({"offset_m": [37.0], "used": [False]})
+    scaled = mapped.assign(distance_scale=-0.01)  # as found by the scale search
+    x = np.linspace(-50.0, 900.0, 4001)
+    for table in (mapped, constant, scaled):
+        np.testing.assert_allclose(drive_distance(profile_distance(x, table), table), x, atol=1e-9)
+    # between nodes the map is the interpolated offset, beyond them the end offsets
+    np.testing.assert_allclose(profile_distance(np.array([250.0]), mapped), 250.0 + 34.5)
+    np.testing.assert_allclose(profile_distance(np.array([900.0]), mapped), 900.0 + 30.75)
+    np.testing.assert_allclose(profile_distance(x, constant), x + 37.0)
+    # with the scale the offset keeps its slope beyond the end nodes: here one line throughout
+    np.testing.assert_allclose(profile_distance(x, scaled), x + 37.0 - 0.01 * x, atol=1e-9)

@@ -331,3 +331,32 @@ def test_distance_map_tracks_an_offset_drifting_beyond_the_local_search() -> Non
     assert np.max(np.abs(found.offset_at(x) - scale_error(x))) < 0.03
     # without tracking, the windows beyond +-1 m of the global offset hit the search limit
     assert abs(found.global_offset.offset_m - scale_error(ref_x)).max() > 3.0
+
+
+@pytest.mark.parametrize("scale", [0.01, -0.02])
+def test_distance_map_finds_a_speed_scale_error_the_correlation_cannot_see(scale: float):
+    # a wheel speed 1 % (2 %) off: the offset drifts by 80 m (160 m) over 8 km, the global
+    # correlation is smeared below 0.5 and a 250 m window drifts by 2.5 m (5 m) inside itself
+    def scale_error(x: np.ndarray) -> np.ndarray:
+        return 20.0 + scale * x
+
+    ref_x, ref_y, sft_x, sft_y = wandering_views(warp=scale_error)
+    unscaled = estimate_distance_map(
+        ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, max_scale_error=0.0
+    )
+    assert unscaled.global_offset.peak_correlation < 0.5 and unscaled.used.mean() < 0.1
+    found = estimate_distance_map(
+        ref_x, ref_y, sft_x, sft_y, max_offset_m=60.0, resolution_m=0.1, max_scale_error=0.03
+    )
+    # the probe's step is 0.25 m over 1000 m; the windows refine what is left
+    assert found.scale == pytest.approx(scale, abs=2.5e-4)
+    assert found.used.mean() > 0.9
+    np.testing.assert_allclose(
+        found.window_offset_m[found.used], scale_error(found.node_distance_m[found.used]), atol=0.03
+    )
+    x = np.linspace(found.node_distance_m[0], found.node_distance_m[-1], 2000)
+    assert np.max(np.abs(found.offset_at(x) - scale_error(x))) < 0.03
+    assert found.global_offset.offset_m == pytest.approx(scale_error(4000.0), abs=0.05)
+    # beyond the end nodes (125 m from either end) the offset keeps the scale's slope
+    ends = np.array([0.0, 8000.0])
+    np.testing.assert_allclose(found.offset_at(ends), scale_error(ends), atol=0.05)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import InputError
@@ -246,13 +246,16 @@ def test_chunked_equals_whole_with_lift_off(vehicle) -> None:
     b=st.floats(-2.0, 2.0),
     seed=st.integers(0, 1000),
 )
+@example(a=2.0, b=2.0, seed=0)  # at 1 mm this combination pulled 1.15x the static load
 def test_response_is_linear_in_road_input_without_lift_off(a: float, b: float, seed: int) -> None:
     vehicle = VehicleParameters.from_mapping(yaml.safe_load(SAMPLE.read_text()), "x")
     model = full_car_model(vehicle)
     dt = 0.003
     t = np.arange(400) * dt
-    w1 = rough_road(len(t), 4, dt, 0.001, seed)
-    w2 = rough_road(len(t), 4, dt, 0.001, seed + 1)
+    # 0.3 mm roads: 2 w1 +- 2 w2 demands at most 0.41x the static load as pull over seeds
+    # 0-1000 (measured), so lift-off is on but never triggered
+    w1 = rough_road(len(t), 4, dt, 0.0003, seed)
+    w2 = rough_road(len(t), 4, dt, 0.0003, seed + 1)
     x0 = model.equilibrium_state(np.zeros(4))
 
     def dyn(w):

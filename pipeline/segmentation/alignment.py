@@ -353,7 +353,7 @@ class DistanceMap:
     """Offset between the two axes as a function of reference distance.
 
     ``shifted(x + offset(x)) ~ reference(x)`` with ``offset`` piecewise linear through the
-    nodes, constant beyond the first and last node. Distance integrated from a speed signal
+    nodes, continued with slope ``scale`` beyond the end nodes. Distance integrated from speed
     wanders against a survey's (speed scale error, noise integrated over kilometres): a single
     offset that is right at one end of a long drive can be decimetres wrong at the other, which
     decorrelates the short wavelengths that dominate the wheel loads at low speed.
@@ -373,6 +373,10 @@ class DistanceMap:
     used : ndarray of bool, shape (w,)
         Windows that are nodes of the map: correlation at least ``min_correlation`` and peak
         not at the edge of the local search.
+    scale : float
+        Distance scale error found by the scale search (0 when none was needed): the offset
+        grows by ``scale`` m per m of reference distance, included in ``window_offset_m``;
+        ``global_offset`` is then the map's offset mid-drive.
     """
 
     global_offset: OffsetEstimate
@@ -382,13 +386,40 @@ class DistanceMap:
     window_offset_m: FloatArray
     window_correlation: FloatArray
     used: NDArray[np.bool_]
+    scale: float = 0.0
 
     def offset_at(self, reference_distance_m: ArrayLike) -> FloatArray:
-        """Offset in m at reference distances (m): the map, or the global offset if no node."""
+        """Offset in m at reference distances (m): the map, or the global offset if no node.
+
+        Beyond the end nodes the offset continues with slope ``scale`` (constant for 0).
+        """
         x = np.asarray(reference_distance_m, dtype=np.float64)
         if not self.used.any():
             return np.full(x.shape, self.global_offset.offset_m)
-        return np.interp(x, self.node_distance_m[self.used], self.window_offset_m[self.used])
+        return offset_through_nodes(
+            x, self.node_distance_m[self.used], self.window_offset_m[self.used], self.scale
+        )
+
+
+def offset_through_nodes(
+    x: ArrayLike, node_m: ArrayLike, offset_m: ArrayLike, scale: float = 0.0
+) -> FloatArray:
+    """Piecewise-linear offset through nodes, continued with slope ``scale`` beyond them.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Reference distances, m.
+    node_m, offset_m : array_like, shape (k,)
+        Increasing node distances and their offsets, m.
+    scale : float
+        Slope beyond the end nodes (m per m).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    node = np.asarray(node_m, dtype=np.float64)
+    offset = np.asarray(offset_m, dtype=np.float64)
+    inside = np.interp(x, node, offset)
+    return inside + scale * (np.minimum(x - node[0], 0.0) + np.maximum(x - node[-1], 0.0))
 
 
 def estimate_distance_map(
@@ -403,6 +434,8 @@ def estimate_distance_map(
     local_search_m: float = 1.0,
     min_correlation: float = 0.5,
     band_wavelength_m: tuple[float, float] = (1.0, 30.0),
+    max_scale_error: float = 0.03,
+    scale_probe_m: float = 1000.0,
 ) -> DistanceMap:
     """Offset as a function of distance: one global search, then a local search per window.
 
@@ -416,6 +449,13 @@ def estimate_distance_map(
        may drift by ``local_search_m`` per window, any amount over the drive).
     3. Windows whose peak correlation is at least ``min_correlation`` and not at the edge of
        the local search are the nodes of the piecewise-linear :class:`DistanceMap`.
+    4. If the global peak is below ``min_correlation`` (a distance scale error, e.g. a wheel
+       speed sensor 1 % off, smears the correlation of a long drive), the scale ``s`` is
+       searched on a ``scale_probe_m`` stretch in the middle of the reference, within
+       ``+-max_scale_error`` in steps that move the probe's far end by a quarter metre: the
+       reference axis stretched to ``(1 + s) x`` against the shifted one. Steps 1-3 then run
+       on the stretched axis, and the map is brought back to ``x``: ``offset(x) = s x +
+       offset_stretched((1 + s) x)``. It replaces the unscaled map if it has more nodes.
 
     Parameters
     ----------
@@ -434,6 +474,10 @@ def estimate_distance_map(
         Lowest peak correlation for a window to become a node.
     band_wavelength_m : (float, float)
         Band-pass of both signals, m (see :func:`estimate_offset`).
+    max_scale_error : float
+        Largest distance scale error searched when the unscaled match fails (0: no search).
+    scale_probe_m : float
+        Length of the stretch of reference used for the scale search, m.
 
     Returns
     -------
@@ -448,6 +492,117 @@ def estimate_distance_map(
     sft_x, sft_y = _check_signal(shifted_distance_m, shifted_signal, "shifted")
     _check_positive("window_m", window_m)
     _check_positive("local_search_m", local_search_m)
+    settings = dict(
+        max_offset_m=max_offset_m,
+        resolution_m=resolution_m,
+        window_m=window_m,
+        local_search_m=local_search_m,
+        min_correlation=min_correlation,
+        band_wavelength_m=band_wavelength_m,
+    )
+    found = _windowed_map(ref_x, ref_y, sft_x, sft_y, **settings)
+    if max_scale_error <= 0 or found.global_offset.peak_correlation >= min_correlation:
+        return found
+    scale = _search_scale(ref_x, ref_y, sft_x, sft_y, max_scale_error, scale_probe_m, **settings)
+    if scale is None:
+        return found
+    stretched = _windowed_map(ref_x * (1.0 + scale), ref_y, sft_x, sft_y, **settings)
+    if np.count_nonzero(stretched.used) <= np.count_nonzero(found.used):
+        return found
+    return _unstretched(stretched, scale, ref_x)
+
+
+def _unstretched(found: DistanceMap, scale: float, ref_x: FloatArray) -> DistanceMap:
+    """A map found on the axis ``u = (1 + scale) x`` expressed on ``x``."""
+    factor = 1.0 + scale
+    node = found.node_distance_m / factor
+    offset = scale * node + found.window_offset_m
+    middle = 0.5 * (ref_x[0] + ref_x[-1])
+    stretched_global = found.global_offset
+    # the one offset that stands for the map (e.g. for a constant shift): its value mid-drive
+    global_offset = OffsetEstimate(
+        offset_m=float(scale * middle + stretched_global.offset_m),
+        peak_correlation=stretched_global.peak_correlation,
+        lags_m=stretched_global.lags_m,
+        correlation=stretched_global.correlation,
+        at_search_limit=stretched_global.at_search_limit,
+    )
+    return DistanceMap(
+        global_offset=global_offset,
+        window_start_m=found.window_start_m / factor,
+        window_end_m=found.window_end_m / factor,
+        node_distance_m=node,
+        window_offset_m=offset,
+        window_correlation=found.window_correlation,
+        used=found.used,
+        scale=scale,
+    )
+
+
+def _search_scale(
+    ref_x: FloatArray,
+    ref_y: FloatArray,
+    sft_x: FloatArray,
+    sft_y: FloatArray,
+    max_scale_error: float,
+    probe_m: float,
+    *,
+    max_offset_m: float,
+    resolution_m: float,
+    min_correlation: float,
+    band_wavelength_m: tuple[float, float],
+    **_: object,
+) -> float | None:
+    """The scale whose stretched probe correlates best with the shifted signal (or None)."""
+    middle = 0.5 * (ref_x[0] + ref_x[-1])
+    lo = np.searchsorted(ref_x, middle - 0.5 * probe_m)
+    hi = np.searchsorted(ref_x, middle + 0.5 * probe_m, "right")
+    px, py = ref_x[lo:hi], ref_y[lo:hi]
+    if px.size < 2 or px[-1] <= px[0]:
+        return None
+    step = 0.25 / (px[-1] - px[0])
+    count = math.floor(max_scale_error / step)
+    best: tuple[float, float] | None = None
+    for scale in step * np.arange(-count, count + 1):
+        u = px * (1.0 + scale)
+        near = slice(
+            np.searchsorted(sft_x, u[0] - max_offset_m - band_wavelength_m[0]),
+            np.searchsorted(sft_x, u[-1] + max_offset_m + band_wavelength_m[0], "right"),
+        )
+        try:
+            probe = estimate_offset(
+                u,
+                py,
+                sft_x[near],
+                sft_y[near],
+                max_offset_m=max_offset_m,
+                resolution_m=resolution_m,
+                band_wavelength_m=band_wavelength_m,
+                min_overlap_m=0.9 * (u[-1] - u[0]),
+            )
+        except InputError:
+            continue
+        if probe.at_search_limit or probe.peak_correlation < min_correlation:
+            continue
+        if best is None or probe.peak_correlation > best[1]:
+            best = (float(scale), probe.peak_correlation)
+    return None if best is None else best[0]
+
+
+def _windowed_map(
+    ref_x: FloatArray,
+    ref_y: FloatArray,
+    sft_x: FloatArray,
+    sft_y: FloatArray,
+    *,
+    max_offset_m: float,
+    resolution_m: float,
+    window_m: float,
+    local_search_m: float,
+    min_correlation: float,
+    band_wavelength_m: tuple[float, float],
+) -> DistanceMap:
+    """Steps 1-3 of :func:`estimate_distance_map` on the given axes."""
     global_estimate = estimate_offset(
         ref_x,
         ref_y,

@@ -10,6 +10,7 @@ from pipeline.config import PipelineConfig
 from pipeline.io.parquet import read_table, write_table
 from pipeline.paths import Paths
 from pipeline.road.roughness import roughness_by_interval, roughness_by_section
+from pipeline.segmentation.alignment import offset_through_nodes
 
 
 def aligned_profile(profile: pd.DataFrame, alignment: pd.DataFrame) -> pd.DataFrame:
@@ -27,7 +28,7 @@ def matched_distance(distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndar
     distance map (rows with ``used``), the car at drive distance ``x`` was on the profile at
     ``x + offset(x)``, i.e. at ``x + offset(x) - offset_m`` on the aligned axis, ``offset``
     piecewise linear through the used windows' ``node_distance_m`` / ``window_offset_m`` and
-    constant beyond them.
+    continued with slope ``distance_scale`` beyond them.
 
     Parameters
     ----------
@@ -45,23 +46,65 @@ def matched_distance(distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndar
     if used.empty:
         return np.asarray(distance_m, dtype=float)
     offset = float(alignment["offset_m"].iloc[0])
-    local = np.interp(
+    local = offset_through_nodes(
         distance_m,
         used["node_distance_m"].to_numpy(dtype=float),
         used["window_offset_m"].to_numpy(dtype=float),
+        _scale(alignment),
     )
     return distance_m + (local - offset)
 
 
+def _scale(alignment: pd.DataFrame) -> float:
+    if "distance_scale" not in alignment.columns:
+        return 0.0
+    return float(alignment["distance_scale"].iloc[0])
+
+
+def profile_distance(distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndarray:
+    """Profile distance (m) where the car was at drive distance ``distance_m`` (m):
+    ``x + offset(x)`` through the distance map, ``x + offset_m`` without one."""
+    return matched_distance(distance_m, alignment) + float(alignment["offset_m"].iloc[0])
+
+
+def drive_distance(profile_distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndarray:
+    """Drive distance (m) at profile distance ``profile_distance_m`` (m): the inverse of
+    :func:`profile_distance`."""
+    x = np.asarray(profile_distance_m, dtype=float)
+    used = alignment[alignment["used"]] if "used" in alignment.columns else alignment.iloc[:0]
+    if used.empty:
+        return x - float(alignment["offset_m"].iloc[0])
+    node = used["node_distance_m"].to_numpy(dtype=float)
+    offset = used["window_offset_m"].to_numpy(dtype=float)
+    factor = 1.0 + _scale(alignment)  # beyond the end nodes: x_p = node + offset + factor dx
+    at_profile = node + offset  # increasing: the offset changes far slower than distance
+    inside = np.interp(x, at_profile, node)
+    before = node[0] + (x - at_profile[0]) / factor
+    after = node[-1] + (x - at_profile[-1]) / factor
+    return np.where(x < at_profile[0], before, np.where(x > at_profile[-1], after, inside))
+
+
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
-    """Run stage ``roughness`` for one drive."""
-    profile = aligned_profile(
-        read_table(paths.table("profile", drive_id)),
-        read_table(paths.table("alignment", drive_id)),
-    )
+    """Run stage ``roughness`` for one drive.
+
+    Roughness is computed on the profile's own distance axis (its heights per metre of road),
+    each section's limits moved there through the alignment; the tables give distances on the
+    drive's axis.
+    """
+    profile = read_table(paths.table("profile", drive_id))
+    alignment = read_table(paths.table("alignment", drive_id))
     sections = read_table(paths.table("sections", drive_id))
-    write_table(paths.table("roughness", drive_id), roughness_by_section(profile, sections))
-    write_table(
-        paths.table("roughness_intervals", drive_id),
-        roughness_by_interval(profile, config.roughness.interval_m),
+    on_profile = sections.assign(
+        start_m=profile_distance(sections["start_m"].to_numpy(dtype=float), alignment),
+        end_m=profile_distance(sections["end_m"].to_numpy(dtype=float), alignment),
     )
+    by_section = roughness_by_section(profile, on_profile)
+    for column in ("start_m", "end_m"):
+        by_section[column] = by_section[schema.SECTION_ID].map(
+            dict(zip(sections[schema.SECTION_ID], sections[column], strict=True))
+        )
+    intervals = roughness_by_interval(profile, config.roughness.interval_m)
+    for column in ("start_m", "end_m"):
+        intervals[column] = drive_distance(intervals[column].to_numpy(), alignment)
+    write_table(paths.table("roughness", drive_id), by_section)
+    write_table(paths.table("roughness_intervals", drive_id), intervals)

@@ -31,6 +31,7 @@ ALIGNMENT_COLUMNS = (
     "window_offset_m",
     "window_correlation",
     "used",
+    "distance_scale",
 )
 
 
@@ -57,7 +58,9 @@ def align_profile(
         offset: profile distance = drive distance + offset_m), ``peak_correlation``,
         ``at_search_limit``, ``wheel``, and per window ``window_start_m``, ``window_end_m``,
         ``node_distance_m``, ``window_offset_m``, ``window_correlation`` and ``used`` (a node
-        of the distance map, see :func:`pipeline.stages.roughness.matched_distance`).
+        of the distance map, see :func:`pipeline.stages.roughness.matched_distance`), and
+        ``distance_scale`` (the scale error found by the scale search, 0 if none was needed:
+        the map's slope beyond its end nodes).
     """
     time = signals[schema.TIME].to_numpy()
     distance = signals[schema.DISTANCE].to_numpy()
@@ -106,6 +109,7 @@ def align_profile(
             "window_offset_m": found.window_offset_m,
             "window_correlation": found.window_correlation,
             "used": used,
+            "distance_scale": np.full(n, found.scale if settings.local else 0.0),
         }
     )
 
@@ -124,6 +128,7 @@ def no_alignment(reason: str) -> pd.DataFrame:
             "window_offset_m": [np.nan],
             "window_correlation": [np.nan],
             "used": [False],
+            "distance_scale": [0.0],
         }
     )
 
