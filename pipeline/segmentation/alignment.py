@@ -503,7 +503,18 @@ def estimate_distance_map(
     found = _windowed_map(ref_x, ref_y, sft_x, sft_y, **settings)
     if max_scale_error <= 0 or found.global_offset.peak_correlation >= min_correlation:
         return found
-    scale = _search_scale(ref_x, ref_y, sft_x, sft_y, max_scale_error, scale_probe_m, **settings)
+    scale = _search_scale(
+        ref_x,
+        ref_y,
+        sft_x,
+        sft_y,
+        max_scale_error=max_scale_error,
+        probe_m=scale_probe_m,
+        max_offset_m=max_offset_m,
+        resolution_m=resolution_m,
+        min_correlation=min_correlation,
+        band_wavelength_m=band_wavelength_m,
+    )
     if scale is None:
         return found
     stretched = _windowed_map(ref_x * (1.0 + scale), ref_y, sft_x, sft_y, **settings)
@@ -544,14 +555,13 @@ def _search_scale(
     ref_y: FloatArray,
     sft_x: FloatArray,
     sft_y: FloatArray,
+    *,
     max_scale_error: float,
     probe_m: float,
-    *,
     max_offset_m: float,
     resolution_m: float,
     min_correlation: float,
     band_wavelength_m: tuple[float, float],
-    **_: object,
 ) -> float | None:
     """The scale whose stretched probe correlates best with the shifted signal (or None)."""
     middle = 0.5 * (ref_x[0] + ref_x[-1])

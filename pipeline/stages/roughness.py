@@ -42,23 +42,26 @@ def matched_distance(distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndar
     ndarray, shape (n,)
         Distance on the aligned profile's axis, m (``distance_m`` itself without a map).
     """
-    used = alignment[alignment["used"]] if "used" in alignment.columns else alignment.iloc[:0]
-    if used.empty:
+    nodes = _map_nodes(alignment)
+    if nodes is None:
         return np.asarray(distance_m, dtype=float)
     offset = float(alignment["offset_m"].iloc[0])
-    local = offset_through_nodes(
-        distance_m,
+    return distance_m + (offset_through_nodes(distance_m, *nodes) - offset)
+
+
+def _map_nodes(alignment: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(node distance m, node offset m, distance scale) of the map; None without a map."""
+    if "used" not in alignment.columns or not alignment["used"].any():
+        return None
+    used = alignment[alignment["used"]]
+    scale = (
+        float(alignment["distance_scale"].iloc[0]) if "distance_scale" in alignment.columns else 0.0
+    )
+    return (
         used["node_distance_m"].to_numpy(dtype=float),
         used["window_offset_m"].to_numpy(dtype=float),
-        _scale(alignment),
+        scale,
     )
-    return distance_m + (local - offset)
-
-
-def _scale(alignment: pd.DataFrame) -> float:
-    if "distance_scale" not in alignment.columns:
-        return 0.0
-    return float(alignment["distance_scale"].iloc[0])
 
 
 def profile_distance(distance_m: np.ndarray, alignment: pd.DataFrame) -> np.ndarray:
@@ -71,12 +74,11 @@ def drive_distance(profile_distance_m: np.ndarray, alignment: pd.DataFrame) -> n
     """Drive distance (m) at profile distance ``profile_distance_m`` (m): the inverse of
     :func:`profile_distance`."""
     x = np.asarray(profile_distance_m, dtype=float)
-    used = alignment[alignment["used"]] if "used" in alignment.columns else alignment.iloc[:0]
-    if used.empty:
+    nodes = _map_nodes(alignment)
+    if nodes is None:
         return x - float(alignment["offset_m"].iloc[0])
-    node = used["node_distance_m"].to_numpy(dtype=float)
-    offset = used["window_offset_m"].to_numpy(dtype=float)
-    factor = 1.0 + _scale(alignment)  # beyond the end nodes: x_p = node + offset + factor dx
+    node, offset, scale = nodes
+    factor = 1.0 + scale  # beyond the end nodes: x_p = node + offset + factor dx
     at_profile = node + offset  # increasing: the offset changes far slower than distance
     inside = np.interp(x, at_profile, node)
     before = node[0] + (x - at_profile[0]) / factor
