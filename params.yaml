@@ -16,6 +16,11 @@ ingest:
   max_profile_gap_m: 1.0           # survey gaps up to this length are filled (flagged)
   min_profile_coverage: 0.5        # fraction of the drive's distance the survey must cover
   min_speed_overlap: 0.5           # fraction of the strain time span the speed record must cover
+  min_strain_rate_hz: 10.0         # strain sample rates outside [min, max] mean a wrong time unit
+  max_strain_rate_hz: 100000.0
+  min_speed_interval_s: 0.0001     # median speed-record interval outside [min, max] (s): ditto
+  max_speed_interval_s: 2.0
+  max_static_load_error: 0.25      # |static wheel-load sum / (vehicle + payload_kg) weight - 1|
 
 calibration:
   criterion: bic

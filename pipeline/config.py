@@ -44,6 +44,15 @@ class IngestSettings:
     #: speed record must overlap.
     min_profile_coverage: float = preprocess.MIN_PROFILE_COVERAGE
     min_speed_overlap: float = preprocess.MIN_SPEED_OVERLAP
+    #: Plausible strain sample rates (Hz) and median speed-record intervals (s); outside
+    #: them a time unit is wrong.
+    min_strain_rate_hz: float = 1.0 / preprocess.STRAIN_INTERVAL_S[1]
+    max_strain_rate_hz: float = 1.0 / preprocess.STRAIN_INTERVAL_S[0]
+    min_speed_interval_s: float = preprocess.SPEED_INTERVAL_S[0]
+    max_speed_interval_s: float = preprocess.SPEED_INTERVAL_S[1]
+    #: Largest relative difference between the static wheel-load sum and the vehicle's weight
+    #: (plus drive.yaml's payload_kg), checked in stage loads; beyond it the drive is refused.
+    max_static_load_error: float = 0.25
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,15 @@ from pipeline.segmentation.distance import distance_from_speed, resample_speed
 
 STAGE = "ingest"
 
+#: Rows named in errors: an int added to a 0-based sample index, or one row number per sample.
+Rows = int | np.ndarray
+
+
+def _row(rows: Rows, index: int) -> int:
+    if isinstance(rows, np.ndarray):
+        return int(rows[index])
+    return int(index) + rows
+
 
 #: Longest run of missing voltages (a dropout) kept and flagged, in s; longer runs are refused.
 MAX_DROPOUT_S = 1.0
@@ -35,6 +44,29 @@ MAX_PROFILE_GAP_M = 1.0
 MIN_PROFILE_COVERAGE = 0.5
 #: The strain record must overlap the speed record over at least this fraction of its span.
 MIN_SPEED_OVERLAP = 0.5
+#: Sample intervals (s) a strain record can have (10 Hz to 100 kHz) and a speed record's median
+#: interval (s); outside them the time unit is wrong.
+STRAIN_INTERVAL_S = (1e-5, 0.1)
+SPEED_INTERVAL_S = (1e-4, 2.0)
+#: A survey covering less than this fraction of the drive's distance is flagged (the uncovered
+#: distance is recorded); below ``MIN_PROFILE_COVERAGE`` it is refused.
+FULL_PROFILE_COVERAGE = 0.999
+
+
+@dataclass(frozen=True)
+class IntervalCheck:
+    """Plausible sample intervals of a time axis, for :func:`check_time_axis`.
+
+    ``low_s``/``high_s``: the plausible range (s); ``unit_key``: the drive.yaml key of the time
+    unit, ``declared``: its value, ``units``: unit name -> s, to say which unit would fit.
+    """
+
+    low_s: float
+    high_s: float
+    what: str
+    unit_key: str
+    declared: str
+    units: dict[str, float]
 
 
 def check_time_axis(
@@ -42,10 +74,11 @@ def check_time_axis(
     *,
     source: str,
     column: str,
-    row_offset: int,
+    row_offset: Rows,
     max_jitter: float | None,
     quantity: str = "time",
     unit: str = "s",
+    intervals: IntervalCheck | None = None,
 ) -> float:
     """Check that a time axis has no missing value and strictly increases at a steady rate;
     return its median interval.
@@ -56,20 +89,22 @@ def check_time_axis(
         Sample times in s.
     source, column : str
         File and column named in errors.
-    row_offset : int
+    row_offset : int or ndarray
         Added to the 0-based sample index to give the row named in errors (2 for a CSV whose
-        header is line 1).
+        header is line 1), or the row number of each sample.
     max_jitter : float or None
         Largest allowed relative deviation of any interval from the median interval; ``None``
         skips the rate check (speed records may be irregular).
     quantity, unit : str
         What the axis holds, for messages (``"distance"``, ``"m"`` for a survey).
+    intervals : IntervalCheck, optional
+        Refuse a median interval outside the plausible range, naming the time unit that fits.
     """
     missing = np.flatnonzero(np.isnan(time_s))
     if missing.size:
         raise InputError(
             source,
-            f"row {int(missing[0]) + row_offset}, column {column}",
+            f"row {_row(row_offset, int(missing[0]))}, column {column}",
             f"a {quantity}",
             "a missing value (an empty cell or NaN)",
         )
@@ -82,22 +117,46 @@ def check_time_axis(
         kind = f"a repeated {quantity}" if steps[bad[0]] == 0 else f"{quantity} going backwards"
         raise InputError(
             source,
-            f"row {i + row_offset}, column {column}",
+            f"row {_row(row_offset, i)}, column {column}",
             f"{quantity} increasing past {time_s[i - 1]:.6g} {unit}",
             f"{kind} ({time_s[i]:.6g} {unit})",
         )
     interval = float(np.median(steps))
+    if intervals is not None:
+        _check_interval(interval, intervals, source, column)
     if max_jitter is not None:
         off = np.flatnonzero(np.abs(steps - interval) > max_jitter * interval)
         if off.size:
             i = int(off[0]) + 1
             raise InputError(
                 source,
-                f"row {i + row_offset}, column {column}",
+                f"row {_row(row_offset, i)}, column {column}",
                 f"a steady sample interval of {interval:.6g} s",
                 f"an interval of {steps[off[0]]:.6g} s (a sample-rate jump or gap)",
             )
     return interval
+
+
+def _check_interval(interval: float, check: IntervalCheck, source: str, column: str) -> None:
+    if check.low_s <= interval <= check.high_s:
+        return
+    raw = interval / check.units[check.declared]
+    fits = [
+        name
+        for name, scale in check.units.items()
+        if name != check.declared and check.low_s <= raw * scale <= check.high_s
+    ]
+    if fits:
+        hint = f"times in {fits[0]} declared as {check.declared}? set {check.unit_key}: {fits[0]}"
+    else:
+        hint = f"is {check.unit_key} right?"
+    raise InputError(
+        source,
+        f"column {column}",
+        f"a {check.what} sample interval within [{check.low_s:g}, {check.high_s:g}] s "
+        f"(drive.yaml key {check.unit_key}: {check.declared})",
+        f"a median interval of {interval:.6g} s ({hint})",
+    )
 
 
 def check_range(
@@ -106,7 +165,7 @@ def check_range(
     *,
     source: str,
     column: str,
-    row_offset: int,
+    row_offset: Rows,
     what: str,
     lower: float | None = None,
 ) -> None:
@@ -117,7 +176,7 @@ def check_range(
         i = int(bad[0])
         raise InputError(
             source,
-            f"row {i + row_offset}, column {column}",
+            f"row {_row(row_offset, i)}, column {column}",
             f"{what} within [{low:g}, {limit:g}]",
             f"{values[i]:.6g}",
         )
@@ -136,7 +195,7 @@ def check_dropouts(
     *,
     source: str,
     column: str,
-    row_offset: int,
+    row_offset: Rows,
     max_dropout_s: float = MAX_DROPOUT_S,
 ) -> None:
     """Refuse a run of missing values (NaN) longer than ``max_dropout_s`` (s).
@@ -150,7 +209,7 @@ def check_dropouts(
         if duration > max_dropout_s or stop - start == values.size:
             raise InputError(
                 source,
-                f"rows {start + row_offset}-{stop - 1 + row_offset}, column {column}",
+                f"rows {_row(row_offset, start)}-{_row(row_offset, stop - 1)}, column {column}",
                 f"dropouts (missing values) of at most {max_dropout_s:g} s",
                 f"{stop - start} missing samples ({duration:.3g} s)",
             )
@@ -164,7 +223,7 @@ def check_speed_record(
     source: str,
     time_column: str,
     speed_column: str,
-    row_offset: int,
+    row_offset: Rows,
     min_overlap: float = MIN_SPEED_OVERLAP,
     max_gap_s: float = MAX_SPEED_GAP_S,
     standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
@@ -192,7 +251,7 @@ def check_speed_record(
         i = int(long[0]) + 1
         raise InputError(
             source,
-            f"row {i + row_offset}, column {time_column}",
+            f"row {_row(row_offset, i)}, column {time_column}",
             f"speed samples at most {max_gap_s:g} s apart",
             f"a gap of {steps[long[0]]:.6g} s",
         )
@@ -369,7 +428,7 @@ def profile_from_distance_axis(
     *,
     source: str = "road profile",
     column: str = "distance",
-    row_offset: int = 0,
+    row_offset: Rows = 0,
     max_gap_m: float = MAX_PROFILE_GAP_M,
 ) -> ProfileResult:
     """A surveyed profile on its own distance axis (already validated increasing).
@@ -407,7 +466,7 @@ def profile_from_distance_axis(
         k = int(too_long[0])
         raise InputError(
             source,
-            f"row {kept[k + 1] + row_offset}, column {column}",
+            f"row {_row(row_offset, int(kept[k + 1]))}, column {column}",
             f"profile points at most {max_gap_m:g} m apart (survey interval {interval:.4g} m)",
             f"a gap of {steps[k]:.4g} m after {x[k]:.6g} m",
         )
@@ -518,3 +577,193 @@ def profile_from_time_axis(
     for track in schema.TRACKS:
         frame[schema.height(track)] = np.interp(grid, x, heights_m[track][keep])
     return ProfileResult(pd.DataFrame(frame, columns=list(schema.PROFILE_COLUMNS)), rows)
+
+
+#: WGS84 ellipsoid: semi-major axis (m) and first eccentricity squared.
+WGS84_A_M = 6378137.0
+WGS84_E2 = 6.69437999014e-3
+
+
+def local_enu_m(latitude_deg: np.ndarray, longitude_deg: np.ndarray) -> tuple[np.ndarray, ...]:
+    """East and north (m) of GPS fixes in the tangent plane at the first fix (WGS84, height 0).
+
+    Geodetic -> ECEF -> local ENU; over the tens of km of a drive the plane's scale error is
+    below 1e-5.
+    """
+    lat = np.radians(latitude_deg)
+    lon = np.radians(longitude_deg)
+    n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * np.sin(lat) ** 2)
+    x = n * np.cos(lat) * np.cos(lon)
+    y = n * np.cos(lat) * np.sin(lon)
+    z = n * (1.0 - WGS84_E2) * np.sin(lat)
+    lat0, lon0 = lat[0], lon[0]
+    dx, dy, dz = x - x[0], y - y[0], z - z[0]
+    east = -np.sin(lon0) * dx + np.cos(lon0) * dy
+    north = -np.sin(lat0) * np.cos(lon0) * dx - np.sin(lat0) * np.sin(lon0) * dy + np.cos(lat0) * dz
+    return east, north
+
+
+def gps_speed(
+    time_s: np.ndarray,
+    latitude_deg: np.ndarray,
+    longitude_deg: np.ndarray,
+    *,
+    smoothing_s: float,
+    source: str = "GPS",
+    column: str = "latitude",
+) -> np.ndarray:
+    """Ground speed (m/s) of a GPS track: the derivative of the smoothed local ENU track.
+
+    East and north are fitted by a local quadratic (Savitzky-Golay) over ``smoothing_s`` (s) at
+    the track's median interval, and the speed is the norm of the fitted velocity. A window
+    much longer than the fix interval averages the fix noise away (summing the lengths of the
+    noisy chords instead would overestimate the distance); one much longer than the speed
+    changes would smooth braking away. Fixes must come at a steady rate.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Speed in m/s at each fix.
+    """
+    from scipy.signal import savgol_filter
+
+    for name, values, limit in (
+        ("latitude", latitude_deg, 90.0),
+        ("longitude", longitude_deg, 180.0),
+    ):
+        bad = np.flatnonzero(~(np.abs(values) <= limit))
+        if bad.size:
+            raise InputError(
+                source,
+                f"row {int(bad[0])}, {name}",
+                f"a {name} in degrees within [-{limit:g}, {limit:g}]",
+                f"{values[bad[0]]!r}",
+            )
+    east, north = local_enu_m(latitude_deg, longitude_deg)
+    interval = float(np.median(np.diff(time_s)))
+    window = max(round(smoothing_s / interval), 1) | 1
+    window = min(window, time_s.size if time_s.size % 2 else time_s.size - 1)
+    if window < 5:
+        ve = np.gradient(east, time_s)
+        vn = np.gradient(north, time_s)
+    else:
+        # derivative per sample of the fitted quadratic, in m per fix interval
+        ve = savgol_filter(east, window, 2, deriv=1, mode="interp") / interval
+        vn = savgol_filter(north, window, 2, deriv=1, mode="interp") / interval
+    return np.hypot(ve, vn)
+
+
+def check_speed_plan(
+    speed_mps: np.ndarray,
+    *,
+    source: str,
+    column: str,
+    unit_key: str,
+    declared: str,
+    units: dict[str, float],
+    classes_kmh: tuple[float, ...],
+    tolerance_kmh: float,
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+) -> None:
+    """Refuse a speed record outside the speed plan that another speed unit would fit.
+
+    The drive's top speed (95th percentile while moving) must lie within the plan's classes
+    widened by ``tolerance_kmh``, or else no other unit may bring it onto a class: m/s read as
+    km/h shrinks a 40 km/h drive to 11 km/h and its distance 3.6 times, which every later
+    check would accept.
+    """
+    moving = speed_mps[speed_mps >= standstill_speed_mps]
+    if not classes_kmh or moving.size == 0:
+        return
+    top_kmh = float(np.percentile(moving, 95)) * 3.6
+    low, high = min(classes_kmh) - tolerance_kmh, max(classes_kmh) + tolerance_kmh
+    if low <= top_kmh <= high:
+        return
+    for name, scale in units.items():
+        if name == declared:
+            continue
+        alternative = top_kmh * scale / units[declared]
+        if any(abs(alternative - c) <= tolerance_kmh for c in classes_kmh):
+            raise InputError(
+                source,
+                f"column {column}",
+                f"a top speed near the speed plan {list(classes_kmh)} km/h "
+                f"(params.yaml segmentation.speed_classes_kmh)",
+                f"{top_kmh:.3g} km/h with drive.yaml key {unit_key}: {declared}, "
+                f"{alternative:.3g} km/h as {name} (speed in {name} declared as {declared}? "
+                f"set {unit_key}: {name})",
+            )
+
+
+def check_drive_length(
+    profile_distance_m: np.ndarray,
+    drive_distance_m: float,
+    *,
+    source: str,
+    column: str,
+    unit_key: str,
+    declared: str,
+    units: dict[str, float],
+    tolerance: float = 0.1,
+) -> None:
+    """Refuse a drive much shorter than its survey when another speed unit makes them agree.
+
+    A drive may cover only part of a surveyed road, so a short drive alone is no error; one
+    whose length another speed unit would bring within ``tolerance`` of the survey's is.
+    """
+    length = float(profile_distance_m[-1] - profile_distance_m[0])
+    if drive_distance_m <= 0 or drive_distance_m >= 0.5 * length:
+        return
+    for name, scale in units.items():
+        if name == declared or scale <= units[declared]:
+            continue
+        alternative = drive_distance_m * scale / units[declared]
+        if abs(alternative / length - 1.0) <= tolerance:
+            raise InputError(
+                source,
+                f"column {column}",
+                f"a drive of about the survey's {length:.6g} m",
+                f"{drive_distance_m:.6g} m integrated from speed with drive.yaml key {unit_key}: "
+                f"{declared}, {alternative:.6g} m as {name} (speed in {name} declared as "
+                f"{declared}? set {unit_key}: {name})",
+            )
+
+
+def profile_coverage_rows(
+    profile_distance_m: np.ndarray, drive_distance_m: np.ndarray
+) -> list[QualityRow]:
+    """Quality rows saying which drive distance the survey covers (before alignment).
+
+    ``survey covers from`` / ``survey covers to`` (measured, m of drive distance) and
+    ``outside survey`` (flagged: strain samples whose drive distance lies outside the survey's
+    distance range; the alignment may move the range by up to its largest offset).
+    """
+    low, high = float(profile_distance_m[0]), float(profile_distance_m[-1])
+    total = float(drive_distance_m[-1]) if drive_distance_m.size else 0.0
+    covered = max(min(high, total) - max(low, 0.0), 0.0)
+    fraction = covered / total if total > 0 else 1.0
+    outside = (drive_distance_m < low) | (drive_distance_m > high)
+    return [
+        measured_row(
+            STAGE, "survey covers from", schema.DISTANCE, max(low, 0.0), "m of drive distance"
+        ),
+        measured_row(
+            STAGE, "survey covers to", schema.DISTANCE, min(high, total), "m of drive distance"
+        ),
+        measured_row(
+            STAGE,
+            "survey coverage",
+            schema.DISTANCE,
+            fraction,
+            f"fraction of the drive's {total:.6g} m inside the survey [{low:.6g}, {high:.6g}] m",
+        ),
+        quality_row(
+            STAGE,
+            "outside survey",
+            schema.DISTANCE,
+            outside if fraction < FULL_PROFILE_COVERAGE else np.zeros(outside.size, dtype=bool),
+            "flagged",
+            f"strain samples beyond the survey's [{low:.6g}, {high:.6g}] m; sections there are "
+            "not covered in full",
+        ),
+    ]

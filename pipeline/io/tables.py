@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import InputError
+from pipeline.io.sources import CsvOptions
 
 #: Cell texts read as a missing value, like an empty cell.
 MISSING_TOKENS: tuple[str, ...] = ("", "NaN", "nan", "NAN", "NA", "N/A")
@@ -39,80 +41,126 @@ def decode_utf8(data: bytes, source: str) -> str:
         ) from None
 
 
-def _check_field_counts(text: str, header: list[str], source: str) -> None:
+def _check_field_counts(
+    lines: list[str],
+    numbers: np.ndarray,
+    header: list[str],
+    source: str,
+    delimiter: str,
+    ends_in_newline: bool,
+    n_lines: int,
+) -> None:
     """Every data row has as many fields as the header (catches truncation, decimal commas)."""
-    lines = text.splitlines()
-    if '"' in text:
-        counts = [len(row) for row in csv.reader(lines)]
+    if any('"' in line for line in lines):
+        counts = [len(row) for row in csv.reader(lines, delimiter=delimiter)]
     else:
-        counts = [line.count(",") + 1 for line in lines]
+        counts = [line.count(delimiter) + 1 for line in lines]
     expected = len(header)
-    for number, (count, line) in enumerate(zip(counts, lines, strict=True), start=1):
-        if count == expected or (count == 1 and not line.strip()):
+    for number, count, line in zip(numbers.tolist(), counts, lines, strict=True):
+        if count == expected:
             continue
         if count < expected:
-            last = number == len(lines) and not text.endswith(("\n", "\r"))
+            last = number == n_lines and not ends_in_newline
             hint = " (the file ends inside this row: truncated?)" if last else ""
         else:
-            hint = " (decimal commas?)" if re.search(r"\d,\d", line) else ""
+            hint = " (decimal commas?)" if delimiter == "," and re.search(r"\d,\d", line) else ""
         raise InputError(
             source, f"row {number}", f"{expected} fields like the header", f"{count}{hint}"
         )
 
 
-def _csv_header(text: str, source: str) -> list[str]:
-    first = text.split("\n", 1)[0].rstrip("\r")
+def _csv_header(lines: list[str], text: str, source: str, number: int, delimiter: str):
+    first = lines[number - 1] if number <= len(lines) else ""
     if not first.strip():
         found = "an empty file" if not text.strip() else "an empty line"
-        raise InputError(source, "line 1", "a header row", found)
-    return next(csv.reader([first]))
+        raise InputError(source, f"line {number}", "a header row", found)
+    return next(csv.reader([first], delimiter=delimiter))
+
+
+@dataclass
+class Columns:
+    """Numeric columns read from a table file.
+
+    ``rows`` names each sample's row in errors: an array of CSV line numbers (the header is
+    line 1), or 0 for a Parquet file (0-based row index added to it). ``units`` holds the unit
+    the file gives per column (a CSV unit row, a Parquet field's ``unit``), if any.
+    """
+
+    values: dict[str, np.ndarray]
+    units: dict[str, str]
+    rows: int | np.ndarray
 
 
 def read_numeric_columns(
     path: str | Path, columns: list[str], *, allow_missing: bool = False
 ) -> dict[str, np.ndarray]:
+    """Read ``columns`` of a comma-separated CSV or a Parquet file as float64 arrays
+    (:func:`read_columns` with the default CSV options)."""
+    return read_columns(path, columns, allow_missing=allow_missing).values
+
+
+def read_columns(
+    path: str | Path,
+    columns: list[str],
+    *,
+    allow_missing: bool = False,
+    options: CsvOptions | None = None,
+) -> Columns:
     """Read ``columns`` of a CSV or Parquet file as float64 arrays.
 
     Parameters
     ----------
     path : path
-        ``.csv`` or ``.parquet`` file.
+        ``.csv`` (``.txt``) or ``.parquet`` file.
     columns : list of str
         Columns required, in any order; other columns are ignored.
     allow_missing : bool
         Whether empty cells (NaN) are allowed; they stay NaN for the caller to count. Infinite
         values and text are always errors.
+    options : CsvOptions, optional
+        Delimiter, decimal mark, header/unit/data lines, comment prefix and encoding of a CSV.
 
     Returns
     -------
-    dict of str to ndarray, shape (n,)
+    Columns
+        ``values``: dict of str to ndarray, shape (n,).
     """
     path = Path(path)
+    options = options or CsvOptions()
     if not path.is_file():
         raise InputError(str(path), "", "an existing file", "no such file")
     suffix = path.suffix.lower()
-    if suffix == ".csv":
-        frame = _read_csv(path, columns)
-        line_offset = 2
+    if suffix in (".csv", ".txt"):
+        frame, rows, units = _read_csv(path, columns, options)
     elif suffix in (".parquet", ".pq"):
-        frame = _read_parquet(path, columns)
-        line_offset = 0
+        frame, units = _read_parquet(path, columns)
+        rows = 0
     else:
         raise InputError(str(path), "file name", "a .csv or .parquet file", repr(path.suffix))
     if len(frame) == 0:
-        raise InputError(str(path), "line 2", "at least one data row", "none")
+        first = options.first_data_line if suffix != ".parquet" else 2
+        raise InputError(str(path), f"line {first}", "at least one data row", "none")
+
+    def name(index: int) -> int:
+        return int(rows[index]) if isinstance(rows, np.ndarray) else index + rows
+
     out: dict[str, np.ndarray] = {}
-    for name in columns:
-        raw = frame[name]
-        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+    for column in columns:
+        raw = frame[column]
+        text_values = raw
+        if options.decimal != "." and suffix != ".parquet" and raw.dtype == object:
+            text_values = raw.str.replace(options.decimal, ".", regex=False)
+        values = pd.to_numeric(text_values, errors="coerce").to_numpy(dtype=float)
         bad_text = np.isnan(values) & raw.notna().to_numpy() & (raw.astype(str).str.strip() != "")
         if bad_text.any():
             row = int(np.argmax(bad_text))
             text = str(raw.iloc[row])
-            hint = " (a decimal comma?)" if _DECIMAL_COMMA.match(text) else ""
+            hint = ""
+            if options.decimal == "." and _DECIMAL_COMMA.match(text):
+                hint = " (a decimal comma? set csv.decimal in drive.yaml)"
             raise InputError(
                 str(path),
-                f"row {row + line_offset}, column {name}",
+                f"row {name(row)}, column {column}",
                 "a number",
                 f"{text!r}{hint}",
             )
@@ -120,7 +168,7 @@ def read_numeric_columns(
             row = int(np.argmax(np.isinf(values)))
             raise InputError(
                 str(path),
-                f"row {row + line_offset}, column {name}",
+                f"row {name(row)}, column {column}",
                 "a finite number",
                 repr(str(raw.iloc[row])),
             )
@@ -128,18 +176,36 @@ def read_numeric_columns(
             row = int(np.argmax(np.isnan(values)))
             raise InputError(
                 str(path),
-                f"row {row + line_offset}, column {name}",
+                f"row {name(row)}, column {column}",
                 "a number",
                 "a missing value (an empty cell or NaN)",
             )
-        out[name] = values
-    return out
+        out[column] = values
+    return Columns(out, units, rows)
 
 
-def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
+def _decode(data: bytes, source: str, encoding: str) -> str:
+    if encoding.lower().replace("_", "-") in ("utf-8", "utf8", "utf-8-sig"):
+        return decode_utf8(data, source)
+    try:
+        return data.decode(encoding)
+    except LookupError:
+        raise InputError(source, "encoding", "a known text encoding", repr(encoding)) from None
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise InputError(
+            source, f"line {line}", f"{encoding} text", f"the byte 0x{data[error.start]:02x}"
+        ) from None
+
+
+def _read_csv(
+    path: Path, columns: list[str], options: CsvOptions
+) -> tuple[pd.DataFrame, np.ndarray, dict[str, str]]:
     source = str(path)
-    text = decode_utf8(path.read_bytes(), source)
-    header = _csv_header(text, source)
+    text = _decode(path.read_bytes(), source, options.encoding)
+    lines = text.splitlines()
+    delimiter = options.delimiter
+    header = _csv_header(lines, text, source, options.header_line, delimiter)
     if len(set(header)) != len(header):
         dup = next(c for c in header if header.count(c) > 1)
         raise InputError(source, f"column {dup}", "unique column names", "a duplicate")
@@ -147,27 +213,48 @@ def _read_csv(path: Path, columns: list[str]) -> pd.DataFrame:
     if missing:
         hint = ""
         if len(header) == 1:
-            seps = [sep for sep in ";\t|" if sep in header[0]]
+            seps = [sep for sep in ",;\t|" if sep in header[0] and sep != delimiter]
             if seps:
-                hint = f" (a single column: is the delimiter {seps[0]!r} instead of ','?)"
+                hint = (
+                    f" (a single column: is the delimiter {seps[0]!r} instead of "
+                    f"{delimiter!r}? set csv.delimiter in drive.yaml)"
+                )
         raise InputError(
             source,
             f"column {missing[0]}",
             f"a column named {missing[0]}",
             f"columns {header}{hint}",
         )
-    _check_field_counts(text, header, source)
+    units: dict[str, str] = {}
+    if options.units_line is not None and options.units_line <= len(lines):
+        row = next(csv.reader([lines[options.units_line - 1]], delimiter=delimiter), [])
+        units = {h: u.strip() for h, u in zip(header, row, strict=False) if u.strip()}
+    kept: list[str] = []
+    numbers: list[int] = []
+    comment = options.comment
+    for number in range(options.first_data_line, len(lines) + 1):
+        line = lines[number - 1]
+        if not line.strip() or (comment and line.lstrip().startswith(comment)):
+            continue
+        kept.append(line)
+        numbers.append(number)
+    rows = np.asarray(numbers, dtype=np.int64)
+    _check_field_counts(
+        kept, rows, header, source, delimiter, text.endswith(("\n", "\r")), len(lines)
+    )
     try:
         frame = pd.read_csv(
-            io.StringIO(text),
+            io.StringIO("\n".join([lines[options.header_line - 1], *kept])),
+            sep=delimiter,
             usecols=columns,
             dtype=str,
             keep_default_na=False,
             na_values=list(MISSING_TOKENS),
+            skip_blank_lines=False,
         )
     except pd.errors.ParserError as error:
         raise InputError(source, "", "a well-formed CSV", str(error).splitlines()[0]) from None
-    return frame
+    return frame, rows, units
 
 
 def _read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
@@ -189,4 +276,9 @@ def _read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
         raise InputError(
             str(path), "", "a readable Parquet file", str(error).splitlines()[0]
         ) from None
-    return table.to_pandas()
+    units = {}
+    for name in columns:
+        meta = schema.field(name).metadata or {}
+        if b"unit" in meta:
+            units[name] = meta[b"unit"].decode("utf-8", "replace")
+    return table.to_pandas(), units

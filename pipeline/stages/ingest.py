@@ -1,18 +1,26 @@
-"""Stage ``ingest``: raw drive files -> ``processed/signals``, ``processed/profile``, quality."""
+"""Stage ``ingest``: raw drive files -> ``processed/signals``, ``processed/profile``, quality.
+
+Each source (strain, speed, road) is read through :mod:`pipeline.io.sources` (CSV, Parquet,
+MDF, TDMS; ERD for a road), its channels corrected by their gain/offset/sign and converted to
+SI, its times put on the strain logger's clock (epoch times referred to the strain record's
+first sample, then ``time_offset_s`` added), and checked for physical plausibility.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 from pipeline import preprocess, schema
 from pipeline.config import IngestSettings, PipelineConfig
 from pipeline.errors import InputError
-from pipeline.io.drive import DriveMeta, read_drive_meta
+from pipeline.io.drive import SPEED_UNITS, TIME_UNITS, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.parquet import write_table
-from pipeline.io.tables import read_numeric_columns
+from pipeline.io.sources import SourceSpec, check_unit, read_source
 from pipeline.paths import Paths
 from pipeline.quality import quality_frame
 
@@ -26,79 +34,132 @@ class IngestResult:
     profile: pd.DataFrame
     quality: pd.DataFrame
 
+    @property
+    def survey_range_m(self) -> tuple[float, float] | None:
+        """Drive distance (m, before alignment) the survey covers; None for on-car heights."""
+        rows = self.quality.set_index("check")["value"]
+        if "survey covers from" not in rows.index:
+            return None
+        return float(rows["survey covers from"]), float(rows["survey covers to"])
 
-def _row_offset(path) -> int:
-    return 2 if str(path).lower().endswith(".csv") else 0
+
+def _speed_plan(paths: Paths) -> tuple[tuple[float, ...], float]:
+    """The speed plan's classes and tolerance (km/h) from params.yaml, or the defaults."""
+    from pipeline.segmentation.sections import SectionSettings
+
+    if paths.params.is_file():
+        from pipeline.config import load_config
+
+        try:
+            sections = load_config(paths.params).segmentation
+        except InputError:
+            sections = SectionSettings()
+    else:
+        sections = SectionSettings()
+    return tuple(sections.speed_classes_kmh), float(sections.class_tolerance_kmh)
 
 
-def ingest_drive(paths: Paths, drive_id: str, settings: IngestSettings) -> IngestResult:
-    """Read, validate and convert one raw drive; write nothing."""
-    meta = read_drive_meta(paths, drive_id)
-    strain, speed, _road = meta.strain, meta.speed, meta.road
+def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):
+    """Times of a source on the strain clock: epoch times minus the reference (the strain
+    record's first epoch time), plus the source's offset."""
+    if spec.epoch:
+        if reference is None:
+            raise InputError(
+                yaml,
+                f"key {spec.key}.epoch",
+                "epoch times in the strain source too (strain.epoch: true), so that the clocks "
+                "can be matched",
+                "strain times relative to its start",
+            )
+        time = time - reference
+    elif reference is not None:
+        raise InputError(
+            yaml,
+            f"key {spec.key}.epoch",
+            "true (the strain source's times are epoch times; set time_offset_s for a "
+            "relative clock)",
+            "false",
+        )
+    if spec.time_offset_s:
+        time = time + spec.time_offset_s
+    return time
 
-    raw = read_numeric_columns(
-        strain.file, [strain.time_column, *strain.channels.values()], allow_missing=True
-    )
-    strain_time = raw[strain.time_column] * strain.time_scale_s
+
+def ingest_drive(
+    paths: Paths,
+    drive_id: str,
+    settings: IngestSettings,
+    *,
+    meta: DriveMeta | None = None,
+    speed_plan: tuple[tuple[float, ...], float] | None = None,
+) -> IngestResult:
+    """Read, validate and convert one raw drive; write nothing.
+
+    ``speed_plan`` (classes and tolerance, km/h) defaults to params.yaml's segmentation.
+    """
+    meta = meta or read_drive_meta(paths, drive_id)
+    yaml = str(meta.source)
+    strain, speed = meta.strain, meta.speed
+    classes, tolerance = speed_plan or _speed_plan(paths)
+
+    spec = strain.source
+    data = read_source(spec, list(strain.channels.values()), allow_missing=True)
+    reference = float(data.axis[0]) if spec.epoch else None
+    strain_time = _relative_time(data.axis, spec, reference, yaml)
+    strain_file = str(spec.file)
     preprocess.check_time_axis(
         strain_time,
-        source=str(strain.file),
-        column=strain.time_column,
-        row_offset=_row_offset(strain.file),
+        source=strain_file,
+        column=data.axis_name,
+        row_offset=data.rows,
         max_jitter=settings.max_sample_interval_jitter,
+        intervals=preprocess.IntervalCheck(
+            1.0 / settings.max_strain_rate_hz,
+            1.0 / settings.min_strain_rate_hz,
+            "strain",
+            "strain.time_unit",
+            spec.time_unit,
+            TIME_UNITS,
+        )
+        if spec.time is not None
+        else None,
     )
     volts = {}
-    for wheel, column in strain.channels.items():
-        volts[wheel] = raw[column] * strain.volt_scale_V
+    for wheel, channel in strain.channels.items():
+        check_unit(spec, channel, data.units.get(channel.name), strain.unit, "strain.unit")
+        volts[wheel] = data.values.pop(channel.name) * strain.volt_scale_V
         preprocess.check_range(
             volts[wheel],
             settings.max_abs_voltage_V,
-            source=str(strain.file),
-            column=column,
-            row_offset=_row_offset(strain.file),
+            source=strain_file,
+            column=channel.name,
+            row_offset=data.rows,
             what=f"a voltage in V (unit {strain.volt_scale_V:g} V)",
         )
         preprocess.check_dropouts(
             volts[wheel],
             strain_time,
-            source=str(strain.file),
-            column=column,
-            row_offset=_row_offset(strain.file),
+            source=strain_file,
+            column=channel.name,
+            row_offset=data.rows,
             max_dropout_s=settings.max_dropout_s,
         )
+    del data
 
-    raw_speed = read_numeric_columns(speed.file, [speed.time_column, speed.column])
-    speed_time = raw_speed[speed.time_column] * speed.time_scale_s
-    preprocess.check_time_axis(
-        speed_time,
-        source=str(speed.file),
-        column=speed.time_column,
-        row_offset=_row_offset(speed.file),
-        max_jitter=None,
+    speed_time, speed_mps, speed_data, speed_column = _read_speed(
+        meta, settings, reference, strain_time
     )
-    speed_mps = raw_speed[speed.column] * speed.speed_scale_mps
-    preprocess.check_range(
+    preprocess.check_speed_plan(
         speed_mps,
-        settings.max_speed_mps,
         source=str(speed.file),
-        column=speed.column,
-        row_offset=_row_offset(speed.file),
-        what="a speed in m/s after unit conversion",
-        lower=0.0,
-    )
-    preprocess.check_speed_record(
-        speed_time,
-        speed_mps,
-        strain_time,
-        source=str(speed.file),
-        time_column=speed.time_column,
-        speed_column=speed.column,
-        row_offset=_row_offset(speed.file),
-        min_overlap=settings.min_speed_overlap,
-        max_gap_s=settings.max_speed_gap_s,
+        column=speed_column,
+        unit_key="speed.unit",
+        declared=speed.unit,
+        units=SPEED_UNITS,
+        classes_kmh=classes if speed.channel is not None else (),
+        tolerance_kmh=tolerance,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
-
     signals = preprocess.build_signals(
         strain_time,
         volts,
@@ -108,48 +169,133 @@ def ingest_drive(paths: Paths, drive_id: str, settings: IngestSettings) -> Inges
         min_stop_s=settings.min_stop_s,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
-    profile = _read_profile(meta, settings, signals.signals)
+    del volts, speed_data
+    profile = _read_profile(meta, settings, signals.signals, reference)
     quality = quality_frame([*signals.quality, *profile.quality])
     return IngestResult(meta, signals.signals, profile.profile, quality)
 
 
-def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFrame):
+def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time):
+    speed = meta.speed
+    spec = speed.source
+    channels = [speed.channel] if speed.channel is not None else [speed.latitude, speed.longitude]
+    data = read_source(spec, channels)
+    speed_time = _relative_time(data.axis, spec, reference, str(meta.source))
+    preprocess.check_time_axis(
+        speed_time,
+        source=str(spec.file),
+        column=data.axis_name,
+        row_offset=data.rows,
+        max_jitter=None if speed.channel is not None else settings.max_sample_interval_jitter,
+        intervals=preprocess.IntervalCheck(
+            settings.min_speed_interval_s,
+            settings.max_speed_interval_s,
+            "speed",
+            "speed.time_unit",
+            spec.time_unit,
+            TIME_UNITS,
+        )
+        if spec.time is not None
+        else None,
+    )
+    if speed.channel is not None:
+        column = speed.channel.name
+        check_unit(spec, speed.channel, data.units.get(column), speed.unit, "speed.unit")
+        speed_mps = data.values[column] * speed.speed_scale_mps
+    else:
+        column = speed.latitude.name
+        for channel in channels:
+            check_unit(spec, channel, data.units.get(channel.name), "deg", f"{channel.key}")
+        speed_mps = preprocess.gps_speed(
+            speed_time,
+            data.values[speed.latitude.name],
+            data.values[speed.longitude.name],
+            smoothing_s=speed.smoothing_s,
+            source=str(spec.file),
+        )
+    preprocess.check_range(
+        speed_mps,
+        settings.max_speed_mps,
+        source=str(spec.file),
+        column=column,
+        row_offset=data.rows,
+        what="a speed in m/s after unit conversion",
+        lower=0.0,
+    )
+    preprocess.check_speed_record(
+        speed_time,
+        speed_mps,
+        strain_time,
+        source=str(spec.file),
+        time_column=data.axis_name,
+        speed_column=column,
+        row_offset=data.rows,
+        min_overlap=settings.min_speed_overlap,
+        max_gap_s=settings.max_speed_gap_s,
+        standstill_speed_mps=settings.standstill_speed_mps,
+    )
+    return speed_time, speed_mps, data, column
+
+
+def _read_road(meta: DriveMeta, reference):
+    """The road source's axis (s or m) and heights (m), with the rows for errors."""
     road = meta.road
-    if road.file.suffix.lower() == ".erd":
+    spec = road.source
+    if spec.format == "erd":
         erd = read_erd(road.file)
         for track, channel in road.tracks.items():
-            if channel not in erd.channels:
+            if channel.name not in erd.channels:
                 raise InputError(
                     str(meta.source),
                     f"key road.tracks.{track}",
                     f"a channel of {road.file.name}: {sorted(erd.channels)}",
-                    repr(channel),
+                    repr(channel.name),
                 )
         # an ERD carries its own units: the axis is distance in m after reading
-        axis = erd.distance_m
-        heights = {t: erd.channels[c] for t, c in road.tracks.items()}
+        heights = {t: c.apply(erd.channels[c.name]) for t, c in road.tracks.items()}
+        return erd.distance_m, heights, 0, road.axis.name if road.axis else "distance"
+    channels = list(road.tracks.values())
+    if spec.format in ("csv", "parquet"):
+        axis_spec = road.axis
+        spec = dataclasses.replace(spec, time=axis_spec.name, time_scale_s=1.0)
+    elif road.axis is not None:
+        channels.append(road.axis)
+    data = read_source(spec, channels, allow_missing=True)
+    for channel in road.tracks.values():
+        check_unit(spec, channel, data.units.get(channel.name), road.unit, "road.unit")
+    if spec.format in ("csv", "parquet"):
+        axis = road.axis.apply(data.axis) * road.axis_scale
+        name = road.axis.name
+    elif road.axis is not None:
+        axis = data.values[road.axis.name] * road.axis_scale
+        name = road.axis.name
     else:
-        raw = read_numeric_columns(
-            road.file, [road.axis_column, *road.tracks.values()], allow_missing=True
-        )
-        axis = raw[road.axis_column] * road.axis_scale
-        heights = {t: raw[c] * road.height_scale_m for t, c in road.tracks.items()}
+        axis, name = data.axis, data.axis_name
+    if road.axis_is_time:
+        axis = _relative_time(axis, spec, reference, str(meta.source))
+    heights = {t: data.values[c.name] * road.height_scale_m for t, c in road.tracks.items()}
+    return axis, heights, data.rows, name
+
+
+def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFrame, reference):
+    road = meta.road
+    axis, heights, rows, axis_name = _read_road(meta, reference)
     preprocess.check_time_axis(
         axis,
         source=str(road.file),
-        column=road.axis_column,
-        row_offset=_row_offset(road.file),
+        column=axis_name,
+        row_offset=rows,
         max_jitter=None,
         quantity="time" if road.axis_is_time else "distance",
         unit="s" if road.axis_is_time else "m",
     )
-    for track, column in road.tracks.items():
+    for track, channel in road.tracks.items():
         preprocess.check_range(
             heights[track],
             settings.max_abs_height_m,
             source=str(road.file),
-            column=column,
-            row_offset=_row_offset(road.file),
+            column=channel.name,
+            row_offset=rows,
             what="a road height in m after unit conversion",
         )
     if road.axis_is_time:
@@ -160,31 +306,50 @@ def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFra
             sample_interval_m=PROFILE_INTERVAL_M,
             max_gap_m=settings.max_profile_gap_m,
         )
+    drive_distance = signals[schema.DISTANCE].to_numpy()
+    if meta.speed.channel is not None:
+        preprocess.check_drive_length(
+            axis,
+            float(drive_distance[-1]),
+            source=str(meta.speed.file),
+            column=meta.speed.channel.name,
+            unit_key="speed.unit",
+            declared=meta.speed.unit,
+            units=SPEED_UNITS,
+        )
     preprocess.check_profile_coverage(
         axis,
-        float(signals[schema.DISTANCE].iloc[-1]),
+        float(drive_distance[-1]),
         source=str(road.file),
-        column=road.axis_column,
+        column=axis_name,
         min_coverage=settings.min_profile_coverage,
     )
-    return preprocess.profile_from_distance_axis(
+    result = preprocess.profile_from_distance_axis(
         axis,
         heights,
         source=str(road.file),
-        column=road.axis_column,
-        row_offset=_row_offset(road.file),
+        column=axis_name,
+        row_offset=rows,
         max_gap_m=settings.max_profile_gap_m,
     )
+    coverage = preprocess.profile_coverage_rows(axis[np.isfinite(axis)], drive_distance)
+    return preprocess.ProfileResult(result.profile, [*result.quality, *coverage])
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``ingest`` for one drive."""
-    result = ingest_drive(paths, drive_id, config.ingest)
+    plan = (tuple(config.segmentation.speed_classes_kmh), config.segmentation.class_tolerance_kmh)
+    result = ingest_drive(paths, drive_id, config.ingest, speed_plan=plan)
     meta = {
         "drive_id": drive_id,
         "vehicle": result.meta.vehicle_id,
         "date": result.meta.date.isoformat(),
     }
     write_table(paths.table("signals", drive_id), result.signals, meta)
-    write_table(paths.table("profile", drive_id), result.profile, meta)
+    survey = result.survey_range_m
+    profile_meta = dict(meta)
+    if survey is not None:
+        profile_meta["survey_covers_from_m"] = f"{survey[0]:.6g}"
+        profile_meta["survey_covers_to_m"] = f"{survey[1]:.6g}"
+    write_table(paths.table("profile", drive_id), result.profile, profile_meta)
     write_table(paths.quality("ingest", drive_id), result.quality, meta)

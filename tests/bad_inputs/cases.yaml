@@ -77,11 +77,13 @@
   error: [speed.csv, column speed_kmh, a speed in m/s after unit conversion, "within [0, 55.6]"]
 - id: speed_kmh_declared_mps_slow
   # at 40 km/h the speeds are plausible as m/s, but the drive is 3.6 times its road profile
+  # (the speed plan's 40 km/h class fits 143 km/h as km/h: refused before the survey coverage)
   edits: [{op: set, key: speed.unit, value: m/s}]
-  error: [road.csv, column distance_m, a profile covering at least 50% of the drive's, unit mismatch]
+  error: [speed.csv, column speed_kmh, a top speed near the speed plan, "143 km/h", "set speed.unit: km/h"]
 - id: strain_time_in_ms_declared_s
+  # a 200 Hz record read as one sample every 5 s: refused on its sample interval, not as dropouts
   edits: [{op: scale, file: strain.csv, column: time_s, factor: 1000}]
-  error: [speed.csv, column time_s, times overlapping the strain record, time-unit mismatch]
+  error: [strain.csv, column time_s, a strain sample interval within, "key strain.time_unit: s", "found a median interval of 5 s", "set strain.time_unit: ms"]
 - id: yaml_unknown_unit
   edits: [{op: set, key: strain.unit, value: volts}]
   error: [drive.yaml, key strain.unit, "a unit in ['V', 'mV']", "'volts'"]
