@@ -58,7 +58,7 @@ LENGTH_UNITS: dict[str, float] = {"m": 1.0, "mm": 1e-3, "ft": 0.3048, "in": 0.02
 TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
 #: Default smoothing window of a GPS track before its speed is taken, s.
-GPS_SMOOTHING_S = 2.0
+GPS_SMOOTHING_S = 3.0
 
 
 @dataclass(frozen=True)

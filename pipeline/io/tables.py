@@ -148,7 +148,7 @@ def read_columns(
     for column in columns:
         raw = frame[column]
         text_values = raw
-        if options.decimal != "." and suffix != ".parquet" and raw.dtype == object:
+        if options.decimal != "." and not pd.api.types.is_numeric_dtype(raw):
             text_values = raw.str.replace(options.decimal, ".", regex=False)
         values = pd.to_numeric(text_values, errors="coerce").to_numpy(dtype=float)
         bad_text = np.isnan(values) & raw.notna().to_numpy() & (raw.astype(str).str.strip() != "")
