@@ -284,7 +284,7 @@ def test_unit_row_must_match_the_declared_unit(tmp_path):
 def test_clock_offset_epoch_times_gain_offset_sign(tmp_path, reference):
     paths = _repo(tmp_path)
     folder = paths.drive_dir("tiny")
-    strain, speed, road = _frames()
+    strain, speed, _ = _frames()
     epoch = 1_796_112_000.0  # 2026-12-01 (Unix s)
     strain["time_s"] = strain["time_s"] * 1000 + epoch * 1000  # epoch ms
     strain["FR_V"] = -1000.0 * strain["FR_V"] + 12.0  # an inverted mV channel with an offset
