@@ -21,7 +21,7 @@ from pipeline.calibration.select import select_fit
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import VOLTAGE_UNITS, read_drive_meta
 from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
@@ -33,9 +33,20 @@ STAGE = "loads"
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``loads`` for one drive."""
-    loads, quality = drive_loads(paths, drive_id, config.smoothing.standstill_speed_mps)
+    loads, quality = drive_loads(
+        paths,
+        drive_id,
+        config.smoothing.standstill_speed_mps,
+        max_static_load_error=config.ingest.max_static_load_error,
+    )
     write_table(paths.table("loads", drive_id), loads)
     write_table(paths.quality(STAGE, drive_id), quality_frame(quality))
+
+
+def _first_run(mask: np.ndarray) -> slice:
+    """The first run of True in ``mask`` (empty slice if none)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return slice(int(edges[0]), int(edges[1])) if edges.size else slice(0, 0)
 
 
 def half_branch_gap_N(fit, load_N: np.ndarray) -> float:
@@ -49,10 +60,52 @@ def half_branch_gap_N(fit, load_N: np.ndarray) -> float:
     return abs(float(fit.hysteresis_V)) / 2.0 / abs(float(slope))
 
 
+def check_static_sum(
+    meta,
+    static_sum_N: float,
+    weight_N: float,
+    limit: float,
+    alternatives: dict[str, float],
+) -> None:
+    """Refuse a static wheel-load sum further than ``limit`` (a fraction) from the weight.
+
+    ``alternatives`` maps another voltage unit to the static sum it would give; one within the
+    limit is named as the likely fix. A sum that differs for another reason (a gauge swapped or
+    inverted, a wrong calibration, load on board) gets the list of things to check.
+    """
+    error = (static_sum_N - weight_N) / weight_N
+    if not np.isfinite(static_sum_N) or abs(error) <= limit:
+        return
+    fits = [u for u, total in alternatives.items() if abs(total / weight_N - 1.0) <= limit]
+    if fits:
+        hint = f"voltages in {fits[0]} declared as {meta.strain.unit}? set strain.unit: {fits[0]}"
+    else:
+        hint = (
+            "check strain.unit, the channel signs and gauges (strain.channels, strain.gauges), "
+            "or declare the load on board as payload_kg"
+        )
+    raise InputError(
+        str(meta.source),
+        "key strain.unit",
+        f"a static wheel-load sum within {limit:.0%} of the vehicle's weight {weight_N:.0f} N "
+        f"(vehicle file + payload_kg {meta.payload_kg:g} kg; params.yaml "
+        "ingest.max_static_load_error)",
+        f"{static_sum_N:.0f} N ({100 * error:+.0f} %) ({hint})",
+    )
+
+
 def drive_loads(
-    paths: Paths, drive_id: str, standstill_speed_mps: float
+    paths: Paths,
+    drive_id: str,
+    standstill_speed_mps: float,
+    *,
+    max_static_load_error: float | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
-    """Loads and quality rows of one drive (reads inputs, writes nothing)."""
+    """Loads and quality rows of one drive (reads inputs, writes nothing).
+
+    With ``max_static_load_error`` (a fraction) a static wheel-load sum further from the
+    vehicle's weight plus ``payload_kg`` is refused (:func:`check_static_sum`).
+    """
     meta = read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
     signals = read_table(paths.table("signals", drive_id))
@@ -75,6 +128,8 @@ def drive_loads(
         ),
     ]
     static_sum = 0.0
+    alternatives = {unit: 0.0 for unit in VOLTAGE_UNITS if unit != meta.strain.unit}
+    first_stop = _first_run(standstill)
     for wheel in schema.WHEELS:
         gauge_id = meta.strain.gauges[wheel]
         json_path = paths.calibration_json(gauge_id)
@@ -90,7 +145,13 @@ def drive_loads(
         )
         # drive data do not tell the loading direction: the mean branch, with the hysteresis
         # carried in the uncertainty as a uniform term (pipeline.calibration.inverse)
-        load, load_sd = voltage_to_load(fit, signals[schema.volt(wheel)].to_numpy())
+        volts = signals[schema.volt(wheel)].to_numpy()
+        load, load_sd = voltage_to_load(fit, volts)
+        for unit in alternatives:
+            # the same standstill read in another voltage unit (no drift removal needed)
+            scale = VOLTAGE_UNITS[unit] / VOLTAGE_UNITS[meta.strain.unit]
+            other, _ = voltage_to_load(fit, volts[first_stop] * scale)
+            alternatives[unit] += float(np.nanmean(other)) if other.size else np.nan
         drift = remove_linear_drift(time, load, standstill, half_branch_gap_N(fit, load))
         frame[schema.load(wheel)] = drift.corrected_N
         frame[schema.load_sd(wheel)] = load_sd
@@ -123,14 +184,16 @@ def drive_loads(
                 "N, mean over the first standstill",
             )
         )
-    weight = vehicle.total_weight_N
+    weight = vehicle.total_weight_N + meta.payload_kg * schema.GRAVITY_MPS2
+    if max_static_load_error is not None:
+        check_static_sum(meta, static_sum, weight, max_static_load_error, alternatives)
     rows.append(
         measured_row(
             STAGE,
             "static sum minus vehicle weight",
             "all wheels",
             static_sum - weight,
-            f"N; measured {static_sum:.0f} N vs vehicle file {weight:.0f} N "
+            f"N; measured {static_sum:.0f} N vs vehicle file + payload {weight:.0f} N "
             f"({100 * (static_sum - weight) / weight:+.2f} %)",
         )
     )

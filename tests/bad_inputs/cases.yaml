@@ -306,3 +306,46 @@
    error: [semicolon.csv, line 1, comma-separated columns, delimiter not a comma]}
 - {id: cal_non_utf8, command: calibrate, session: non_utf8.csv,
    error: [non_utf8.csv, line 8, UTF-8 text, the byte 0xe9]}
+
+# --- physical plausibility: what units alone cannot catch (issue 16) ----------------------
+- id: strain_volts_declared_millivolts
+  # V read as mV: voltages 1000 times too small, all within range; the static wheel-load sum
+  # then misses the vehicle's weight (stage loads, reached through `run`)
+  command: args
+  args: [--root, "{root}", run, --drive, tiny]
+  edits: [{op: set, key: strain.unit, value: mV}]
+  error: [drive.yaml, key strain.unit, a static wheel-load sum within 25% of the vehicle's weight, "voltages in V declared as mV? set strain.unit: V"]
+- id: strain_static_sum_beyond_limit_without_payload
+  # 400 kg on board not declared: the static sum is 30 % above the vehicle file's weight
+  command: args
+  args: [--root, "{root}", run, --drive, tiny]
+  params: {ingest: {max_static_load_error: 0.01}}
+  edits: [{op: set, key: payload_kg, value: 600}]
+  error: [drive.yaml, key strain.unit, "within 1% of the vehicle's weight", "payload_kg 600 kg", "or declare the load on board as payload_kg"]
+- id: speed_mps_declared_kmh
+  # a 40 km/h drive written in m/s (11.1) read as km/h: the drive shrinks 3.6 times
+  edits: [{op: scale, file: speed.csv, column: speed_kmh, factor: 0.2777777778}]
+  error: [speed.csv, column speed_kmh, a top speed near the speed plan, "as m/s", "set speed.unit: m/s"]
+- id: speed_mps_declared_kmh_no_speed_plan_match
+  # the same with no speed plan near 40 km/h: the survey is 3.6 times the drive's length
+  params: {segmentation: {speed_classes_kmh: [300.0]}}
+  edits:
+    - {op: scale, file: speed.csv, column: speed_kmh, factor: 0.2777777778}
+    - {op: keep_lines, file: road.csv, count: 1602}
+  error: [speed.csv, column speed_kmh, "a drive of about the survey's", "as m/s", "set speed.unit: m/s"]
+- id: speed_time_in_ms_declared_s
+  # a 10 Hz speed record read as one sample every 100 s: refused on its interval, not as a gap
+  edits: [{op: scale, file: speed.csv, column: time_s, factor: 1000}]
+  error: [speed.csv, column time_s, a speed sample interval within, "found a median interval of 100 s", "set speed.time_unit: ms"]
+- id: strain_time_in_s_declared_ms
+  edits: [{op: set, key: strain.time_unit, value: ms}]
+  error: [strain.csv, column time_s, a strain sample interval within, "5e-06 s", "set strain.time_unit: s"]
+- id: road_survey_covers_part_of_the_drive
+  # the survey ends at 117 m of the drive's 160.6 m (73 %): flagged, the covered range recorded
+  edits: [{op: keep_lines, file: road.csv, count: 1462}]
+  warning: [outside survey, distance_m, samples flagged]
+  quality: {check: outside survey, column: distance_m, n_affected: 1903}
+- id: road_survey_covers_under_the_limit
+  params: {ingest: {min_profile_coverage: 0.9}}
+  edits: [{op: keep_lines, file: road.csv, count: 1462}]
+  error: [road.csv, column distance_m, a profile covering at least 90% of the drive's, "[-29, 117] m"]
