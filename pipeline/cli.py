@@ -32,7 +32,12 @@ COMMANDS: tuple[str, ...] = (
     "synth",
     "fleet",
     "bench",
+    "import",
+    "export",
 )
+
+#: Commands whose module name differs from the command (``import`` is a Python keyword).
+MODULES: dict[str, str] = {"import": "import_"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,9 +73,9 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
     subparsers.required = True
     for name in commands:
         try:
-            module = importlib.import_module(f"pipeline.commands.{name}")
+            module = importlib.import_module(f"pipeline.commands.{MODULES.get(name, name)}")
         except ModuleNotFoundError as error:
-            if error.name == f"pipeline.commands.{name}":
+            if error.name == f"pipeline.commands.{MODULES.get(name, name)}":
                 continue
             raise
         module.add_parser(subparsers)

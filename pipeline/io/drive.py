@@ -122,7 +122,17 @@ class DriveMeta:
     payload_kg: float = 0.0
 
 
-_TOP_KEYS = {"drive_id", "vehicle", "date", "road_name", "payload_kg", "strain", "speed", "road"}
+_TOP_KEYS = {
+    "drive_id",
+    "vehicle",
+    "date",
+    "road_name",
+    "payload_kg",
+    "strain",
+    "speed",
+    "road",
+    "guessed",
+}
 _SOURCE_KEYS = {"file", "format", "time", "time_unit", "time_offset_s", "epoch", "group", "csv"}
 _STRAIN_KEYS = _SOURCE_KEYS | {"unit", "channels", "gauges"}
 _SPEED_KEYS = _SOURCE_KEYS | {"column", "unit", "latitude", "longitude", "smoothing_s"}
@@ -339,7 +349,8 @@ def read_drive_yaml(paths: Paths, drive_id: str, source: Path) -> DriveMeta:
     """Read and validate a drive.yaml at ``source`` whose files lie in the drive's folder."""
     reader = _Reader(source)
     data = read_yaml(source)
-    data = reader.mapping(data, "", _TOP_KEYS, _TOP_KEYS - {"road_name", "payload_kg"})
+    data = reader.mapping(data, "", _TOP_KEYS, _TOP_KEYS - {"road_name", "payload_kg", "guessed"})
+    _check_guessed(reader, data.get("guessed"))
     if str(data["drive_id"]) != drive_id:
         raise InputError(
             str(source), "key drive_id", f"{drive_id!r} (the folder name)", repr(data["drive_id"])
@@ -390,6 +401,22 @@ def read_drive_yaml(paths: Paths, drive_id: str, source: Path) -> DriveMeta:
         speed=_speed_source(reader, paths, drive_id, speed),
         road=_road_source(reader, paths, drive_id, road),
         payload_kg=payload,
+    )
+
+
+def _check_guessed(reader: _Reader, guessed: Any) -> None:
+    """``import`` lists what it guessed under ``guessed``; the drive is refused until the list
+    is emptied (each mapping checked)."""
+    if guessed is None or guessed == []:
+        return
+    if not isinstance(guessed, list) or not all(isinstance(g, str) for g in guessed):
+        raise InputError(reader.source, "key guessed", "a list of keys", repr(guessed))
+    raise InputError(
+        reader.source,
+        "key guessed",
+        "no unchecked guesses (check each key, replace FILL-IN values, then delete it from "
+        "guessed)",
+        f"{len(guessed)} to check: {', '.join(guessed)}",
     )
 
 
