@@ -8,8 +8,9 @@ tree's largest process, from ``getrusage(RUSAGE_CHILDREN)`` of a small wrapper):
 - ``python -m pipeline run --drive ID`` on synthetic drives (``synth drive --length-scale S``,
   sections of 2000 S m) of 1x, 4x and 16x the sample length; ``scaling_exponent`` is the slope
   k of log(wall time) against log(drive length), time ~ length^k;
-- the same on a drive of about one hour at 1 kHz with four strain channels:
-  ``one_hour_peak_rss_bytes``.
+- the same on a drive of about one hour at 1 kHz with four strain channels, read from one
+  ASAM MDF4 file as a vehicle logger writes it (strain at 1 kHz, speed at 50 Hz and GPS at
+  10 Hz, each in its own channel group; :func:`to_mdf4`): ``one_hour_peak_rss_bytes``.
 
 ``quick`` skips DVC and the one-hour drive and uses drives of 0.25x, 0.5x and 1x, at 1 kHz for
 the memory figure of the largest; its figures are not comparable with the targets.
@@ -38,6 +39,9 @@ QUICK_SCALES: tuple[float, ...] = (0.25, 0.5, 1.0)
 ONE_HOUR_S = 3600.0
 ONE_HOUR_RATE_HZ = 1000.0
 SAMPLE_RATE_HZ = 200.0
+#: The one-hour drive's MDF4 file: speed and GPS rates (Hz) of their channel groups.
+MDF_SPEED_RATE_HZ = 50.0
+MDF_GPS_RATE_HZ = 10.0
 
 # Runs argv[1:] and prints its wall time and its children's peak RSS (ru_maxrss is the largest
 # process's peak, propagated up the tree as children are reaped) as one JSON line.
@@ -144,6 +148,80 @@ def run_drive(work: Path, drive_id: str, repeats: int) -> dict[str, Any]:
     }
 
 
+def to_mdf4(work: Path, drive_id: str) -> dict[str, Any]:
+    """Rewrite a synthetic drive's strain and speed files as one MDF4 file, ``drive.mf4``.
+
+    Channel groups: ``strain`` (the four voltages, V, at the strain rate), ``speed`` (km/h,
+    the synthetic 10 Hz record interpolated to 50 Hz) and ``gps`` (latitude/longitude in deg
+    at 10 Hz along a straight track due north from 48 N, 11 E, from the integrated speed; not
+    used for the speed). drive.yaml is rewritten to read strain and speed from it; the road
+    file stays as it is (a profiler survey is its own file). Returns the file's size and
+    sample counts.
+    """
+    import pandas as pd
+    import yaml
+    from asammdf import MDF, Signal
+
+    from pipeline.paths import Paths
+
+    paths = Paths.at(work)
+    meta = yaml.safe_load(paths.drive_yaml(drive_id).read_text())
+    strain_file = paths.drive_file(drive_id, meta["strain"]["file"])
+    speed_file = paths.drive_file(drive_id, meta["speed"]["file"])
+    channels = meta["strain"]["channels"]
+    if strain_file.suffix == ".parquet":
+        strain = pd.read_parquet(strain_file)
+    else:
+        strain = pd.read_csv(strain_file)
+    speed = pd.read_csv(speed_file)
+    t = strain[meta["strain"]["time"]].to_numpy(dtype=float)
+    mdf = MDF(version="4.10")
+    mdf.append(
+        [
+            Signal(strain[column].to_numpy(dtype=float), t, name=column, unit="V")
+            for column in channels.values()
+        ],
+        comment="strain",
+    )
+    del strain
+    ts = speed[meta["speed"]["time"]].to_numpy(dtype=float)
+    kmh = speed[meta["speed"]["column"]].to_numpy(dtype=float)
+    fast = np.arange(ts[0], ts[-1], 1.0 / MDF_SPEED_RATE_HZ)
+    mdf.append(
+        [Signal(np.interp(fast, ts, kmh), fast, name="vehicle_speed", unit="km/h")],
+        comment="speed",
+    )
+    gps_t = np.arange(ts[0], ts[-1], 1.0 / MDF_GPS_RATE_HZ)
+    mps = np.interp(gps_t, ts, kmh) / 3.6
+    north = np.concatenate([[0.0], np.cumsum(0.5 * (mps[1:] + mps[:-1]) * np.diff(gps_t))])
+    mdf.append(
+        [
+            Signal(48.0 + np.degrees(north / 6.3674e6), gps_t, name="latitude", unit="deg"),
+            Signal(np.full(gps_t.size, 11.0), gps_t, name="longitude", unit="deg"),
+        ],
+        comment="gps",
+    )
+    target = paths.drive_dir(drive_id) / "drive.mf4"
+    mdf.save(target, overwrite=True)
+    mdf.close()
+    strain_file.unlink()
+    speed_file.unlink()
+    meta["strain"] = {
+        "file": "drive.mf4",
+        "unit": "V",
+        "channels": channels,
+        "gauges": meta["strain"]["gauges"],
+    }
+    meta["speed"] = {"file": "drive.mf4", "column": "vehicle_speed", "unit": "km/h"}
+    paths.drive_yaml(drive_id).write_text(yaml.safe_dump(meta, sort_keys=False))
+    return {
+        "format": "mdf4",
+        "mdf4_bytes": target.stat().st_size,
+        "n_speed_samples": int(fast.size),
+        "n_gps_samples": int(gps_t.size),
+    }
+
+
 def _repro(work: Path, repeats: int) -> dict[str, Any]:
     dvc = str(Path(sys.executable).with_name("dvc"))
     if not Path(dvc).exists():
@@ -226,6 +304,7 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
         else:
             scale = round(float((ONE_HOUR_S - intercept) / slope), 3)
         drive = synth_drive(work, "bench-one-hour-1khz", scale, ONE_HOUR_RATE_HZ)
+        drive.update(to_mdf4(work, "bench-one-hour-1khz"))
         drive.update(run_drive(work, "bench-one-hour-1khz", 1))
         result["high_rate_drive"] = drive
         result["one_hour_peak_rss_bytes"] = None if quick else drive["peak_rss_bytes"]
