@@ -17,6 +17,7 @@ stages:
     params:
       - drives
       - ingest
+      - segmentation               # the speed plan, for the speed-unit check
     outs:
       - processed/signals:
           persist: true
@@ -55,6 +56,7 @@ stages:
       - pipeline/schema.py
     params:
       - drives
+      - ingest                     # max_static_load_error
     outs:
       - processed/loads:
           persist: true

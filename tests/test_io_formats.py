@@ -67,9 +67,9 @@ def _same(result, reference, exact=True, atol=1e-9):
     pd.testing.assert_frame_equal(result.quality, reference.quality)
 
 
-def _write_mdf(path: Path, strain, speed, road, *, units=None) -> None:
+def _write_mdf(path: Path, strain, speed, road, *, units=None, version="4.10") -> None:
     units = units or {}
-    mdf = MDF(version="4.10")
+    mdf = MDF(version=version)
     t = strain["time_s"].to_numpy()
     mdf.append(
         [
@@ -133,11 +133,53 @@ def test_parquet_gives_the_same_outputs(tmp_path, reference):
     _same(_ingest(paths), reference)
 
 
-def test_mdf4_written_by_asammdf_gives_the_same_outputs(tmp_path, reference):
+@pytest.mark.parametrize("version", ["4.10", "3.30"], ids=["mdf4", "mdf3"])
+def test_mdf_written_by_asammdf_gives_the_same_outputs(tmp_path, reference, version):
     paths = _repo(tmp_path)
-    _write_mdf(paths.drive_dir("tiny") / "drive.mf4", *_frames())
-    _write_meta(paths, _mdf_meta(_meta(paths), "drive.mf4"))
+    name = "drive.mf4" if version.startswith("4") else "drive.mdf"
+    _write_mdf(paths.drive_dir("tiny") / name, *_frames(), version=version)
+    _write_meta(paths, _mdf_meta(_meta(paths), name))
     _same(_ingest(paths), reference)
+
+
+def test_tdms_on_car_heights_on_the_waveform_time_axis(tmp_path):
+    """Road heights measured on the car, as TDMS waveforms: the profile is the CSV's."""
+    paths = _repo(tmp_path)
+    strain, speed, _ = _frames()
+    t = np.arange(0.0, 26.0, 0.01)
+    rng = np.random.default_rng(1)
+    left, right = rng.normal(0, 3, t.size), rng.normal(0, 3, t.size)
+    folder = paths.drive_dir("tiny")
+    pd.DataFrame({"time_s": t, "left_mm": left, "right_mm": right}).to_csv(
+        folder / "heights.csv", index=False, float_format="%.17g"
+    )
+    meta = _meta(paths)
+    meta["road"] = {
+        "file": "heights.csv",
+        "axis": "time_s",
+        "axis_unit": "s",
+        "unit": "mm",
+        "tracks": {"left": "left_mm", "right": "right_mm"},
+    }
+    _write_meta(paths, meta)
+    reference = _ingest(paths)
+    timing = {"wf_start_offset": 0.0, "wf_increment": 0.01, "unit_string": "mm"}
+    with TdmsWriter(folder / "heights.tdms") as writer:
+        writer.write_segment(
+            [
+                ChannelObject("heights", "left", left, properties=timing),
+                ChannelObject("heights", "right", right, properties=timing),
+            ]
+        )
+    meta["road"] = {
+        "file": "heights.tdms",
+        "axis_unit": "s",
+        "unit": "mm",
+        "tracks": {"left": "heights/left", "right": "heights/right"},
+    }
+    _write_meta(paths, meta)
+    # waveform times are k * 0.01, the CSV's the same numbers printed: equal to 1e-12 s
+    _same(_ingest(paths), reference, exact=False, atol=1e-9)
 
 
 def test_mdf4_unit_in_channel_metadata_must_match_drive_yaml(tmp_path):
