@@ -145,7 +145,6 @@ def test_mdf_written_by_asammdf_gives_the_same_outputs(tmp_path, reference, vers
 def test_tdms_on_car_heights_on_the_waveform_time_axis(tmp_path):
     """Road heights measured on the car, as TDMS waveforms: the profile is the CSV's."""
     paths = _repo(tmp_path)
-    strain, speed, _ = _frames()
     t = np.arange(0.0, 26.0, 0.01)
     rng = np.random.default_rng(1)
     left, right = rng.normal(0, 3, t.size), rng.normal(0, 3, t.size)
@@ -350,3 +349,21 @@ def test_epoch_in_one_source_only_is_refused(tmp_path):
     _write_meta(paths, meta)
     with pytest.raises(InputError, match=r"key speed.epoch: expected epoch times in the strain"):
         _ingest(paths)
+
+
+def test_static_load_check_runs_on_an_ingest_result(tmp_path):
+    """What `validate` can call once the gauges are fitted: V declared as mV is refused."""
+    from pipeline.cli import main
+    from pipeline.stages.loads import drive_loads
+
+    paths = _repo(tmp_path)
+    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
+    assert main(["--root", str(tmp_path), "stage", "calibrate"]) == 0
+    meta = _meta(paths)
+    meta["strain"]["unit"] = "mV"
+    _write_meta(paths, meta)
+    result = _ingest(paths)
+    with pytest.raises(InputError, match=r"-117 %\) \(voltages in V declared as mV\? set strain"):
+        drive_loads(
+            paths, "tiny", 0.3, max_static_load_error=0.25, meta=result.meta, signals=result.signals
+        )

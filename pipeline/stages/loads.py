@@ -100,15 +100,19 @@ def drive_loads(
     standstill_speed_mps: float,
     *,
     max_static_load_error: float | None = None,
+    meta=None,
+    signals: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
     """Loads and quality rows of one drive (reads inputs, writes nothing).
 
     With ``max_static_load_error`` (a fraction) a static wheel-load sum further from the
-    vehicle's weight plus ``payload_kg`` is refused (:func:`check_static_sum`).
+    vehicle's weight plus ``payload_kg`` is refused (:func:`check_static_sum`). ``meta`` and
+    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk.
     """
-    meta = read_drive_meta(paths, drive_id)
+    meta = meta or read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
-    signals = read_table(paths.table("signals", drive_id))
+    if signals is None:
+        signals = read_table(paths.table("signals", drive_id))
     time = signals[schema.TIME].to_numpy()
     standstill = standstill_mask(
         time, signals[schema.SPEED].to_numpy(), speed_limit_mps=standstill_speed_mps
