@@ -691,7 +691,8 @@ def check_speed_plan(
                 f"(params.yaml segmentation.speed_classes_kmh)",
                 f"{top_kmh:.3g} km/h with drive.yaml key {unit_key}: {declared}, "
                 f"{alternative:.3g} km/h as {name} (speed in {name} declared as {declared}? "
-                f"set {unit_key}: {name})",
+                f"set {unit_key}: {name}; for a drive this slow, its own speed plan in "
+                "segmentation.speed_classes_kmh)",
             )
 
 

@@ -216,5 +216,7 @@ def format_inventory(inv: FileInventory) -> str:
     )
     head = f"{inv.path.name} ({inv.format}, {len(inv.channels)} channels)"
     if inv.time_column:
-        head += f", time column {inv.time_column}"
+        head += f", axis column {inv.time_column}"
+        if not _TIME_NAME.match(inv.time_column):
+            head += " (rate per axis unit)"
     return head + "\n" + (frame.to_string(index=False) if len(frame) else "  (no channels)")
