@@ -229,22 +229,31 @@ def _read_csv(
     if options.units_line is not None and options.units_line <= len(lines):
         row = next(csv.reader([lines[options.units_line - 1]], delimiter=delimiter), [])
         units = {h: u.strip() for h, u in zip(header, row, strict=False) if u.strip()}
-    kept: list[str] = []
-    numbers: list[int] = []
     comment = options.comment
-    for number in range(options.first_data_line, len(lines) + 1):
-        line = lines[number - 1]
-        if not line.strip() or (comment and line.lstrip().startswith(comment)):
-            continue
-        kept.append(line)
-        numbers.append(number)
-    rows = np.asarray(numbers, dtype=np.int64)
+    first = options.first_data_line
+    # line numbers of the lines that are not data (blank, comments); usually none
+    skipped = [
+        number
+        for number, line in enumerate(lines[first - 1 :], start=first)
+        if not line.strip() or (comment and line.lstrip().startswith(comment))
+    ]
+    rows = np.arange(first, len(lines) + 1, dtype=np.int64)
+    if skipped:
+        rows = np.setdiff1d(rows, np.asarray(skipped, dtype=np.int64))
+        kept = [lines[number - 1] for number in rows.tolist()]
+    else:
+        kept = lines[first - 1 :]
     _check_field_counts(
         kept, rows, header, source, delimiter, text.endswith(("\n", "\r")), len(lines)
     )
+    if options.header_line == 1 and len(kept) == len(lines) - 1:
+        body = text  # every line after the header is a data row: parse the text as it is
+    else:
+        body = "\n".join([lines[options.header_line - 1], *kept])
+    del lines, kept
     try:
         frame = pd.read_csv(
-            io.StringIO("\n".join([lines[options.header_line - 1], *kept])),
+            io.StringIO(body),
             sep=delimiter,
             usecols=columns,
             dtype=str,
