@@ -367,3 +367,30 @@ def test_static_load_check_runs_on_an_ingest_result(tmp_path):
         drive_loads(
             paths, "tiny", 0.3, max_static_load_error=0.25, meta=result.meta, signals=result.signals
         )
+
+
+def test_two_mdf_files_on_their_start_times(tmp_path, reference):
+    """Strain and speed from two loggers' MDF4 files whose clocks started 2.5 s apart:
+    ``epoch: true`` puts both on the file start time plus the master channel."""
+    import datetime as dt
+
+    paths = _repo(tmp_path)
+    strain, speed, _ = _frames()
+    folder = paths.drive_dir("tiny")
+    start = dt.datetime(2026, 12, 1, 9, 30, tzinfo=dt.UTC)
+    for name, frame, columns, offset in (
+        ("strain.mf4", strain, [f"{w}_V" for w in WHEELS], 0.0),
+        ("speed.mf4", speed, ["speed_kmh"], 2.5),
+    ):
+        mdf = MDF(version="4.10")
+        mdf.header.start_time = start + dt.timedelta(seconds=offset)
+        t = frame["time_s"].to_numpy() - offset
+        mdf.append([Signal(frame[c].to_numpy(), t, name=c) for c in columns])
+        mdf.save(folder / name, overwrite=True)
+        mdf.close()
+    meta = _meta(paths)
+    meta["strain"] = {**meta["strain"], "file": "strain.mf4", "epoch": True}
+    del meta["strain"]["time"], meta["strain"]["time_unit"]
+    meta["speed"] = {"file": "speed.mf4", "epoch": True, "column": "speed_kmh", "unit": "km/h"}
+    _write_meta(paths, meta)
+    _same(_ingest(paths), reference, exact=False, atol=1e-5)
