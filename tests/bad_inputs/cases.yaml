@@ -349,3 +349,34 @@
   params: {ingest: {min_profile_coverage: 0.9}}
   edits: [{op: keep_lines, file: road.csv, count: 1462}]
   error: [road.csv, column distance_m, a profile covering at least 90% of the drive's, "[-29, 117] m"]
+
+# --- drive.yaml keys of the readers (issue 16) ----------------------------------------------
+- id: yaml_csv_decimal_equals_delimiter
+  edits: [{op: set, key: strain.csv, value: {delimiter: ",", decimal: ","}}]
+  error: [drive.yaml, key strain.csv.decimal, "a decimal mark other than the delimiter ','", "','"]
+- id: yaml_channel_sign_two
+  edits: [{op: set, key: strain.channels.FL, value: {name: FL_V, sign: 2}}]
+  error: [drive.yaml, key strain.channels.FL.sign, 1 or -1, found 2]
+- id: yaml_channel_gain_zero
+  edits: [{op: set, key: strain.channels.RR, value: {name: RR_V, gain: 0}}]
+  error: [drive.yaml, key strain.channels.RR.gain, a non-zero gain]
+- id: yaml_unknown_format
+  edits: [{op: set, key: strain.format, value: xlsx}]
+  error: [drive.yaml, key strain.format, "one of csv, erd, mdf, parquet, tdms", "'xlsx'"]
+- id: yaml_gps_latitude_only
+  edits:
+    - {op: delete, key: speed.column}
+    - {op: set, key: speed.latitude, value: lat_deg}
+  error: [drive.yaml, key speed.longitude, a GPS track (speed.latitude and speed.longitude), nothing]
+- id: yaml_epoch_in_speed_only
+  edits: [{op: set, key: speed.epoch, value: true}]
+  error: [drive.yaml, key speed.epoch, epoch times in the strain source too]
+- id: yaml_guesses_not_confirmed
+  edits: [{op: set, key: guessed, value: [strain.gauges, speed.unit]}]
+  error: [drive.yaml, key guessed, no unchecked guesses, "2 to check: strain.gauges, speed.unit"]
+- id: strain_unit_row_disagrees
+  # the logger's unit row says mV, drive.yaml says V
+  edits:
+    - {op: replace, file: strain.csv, old: "time_s,FL_V,FR_V,RL_V,RR_V\n", new: "time_s,FL_V,FR_V,RL_V,RR_V\ns,mV,mV,mV,mV\n", count: 1}
+    - {op: set, key: strain.csv, value: {units_line: 2}}
+  error: [strain.csv, channel FL_V, "the unit 'V' that", key strain.unit, "'mV' in the file's channel metadata (set strain.unit: mV"]
