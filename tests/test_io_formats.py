@@ -394,3 +394,26 @@ def test_two_mdf_files_on_their_start_times(tmp_path, reference):
     meta["speed"] = {"file": "speed.mf4", "epoch": True, "column": "speed_kmh", "unit": "km/h"}
     _write_meta(paths, meta)
     _same(_ingest(paths), reference, exact=False, atol=1e-5)
+
+
+def test_drive_folder_outside_the_repository(tmp_path, reference):
+    """read_drive_yaml with a folder: a drive fresh from the car, checked where it lies."""
+    from pipeline.io.drive import read_drive_yaml
+
+    (tmp_path / "repo").mkdir()
+    paths = _repo(tmp_path / "repo")
+    outside = tmp_path / "usb" / "tiny"
+    shutil.copytree(BASE, outside)
+    meta = read_drive_yaml(paths, "tiny", outside / "drive.yaml", folder=outside)
+    assert meta.strain.file == (outside / "strain.csv").resolve()
+    result = ingest_drive(paths, "tiny", IngestSettings(), meta=meta)
+    _same(result, reference)
+    (outside / "drive.yaml").write_text(
+        (outside / "drive.yaml")
+        .read_text()
+        .replace("file: road.csv", "file: ../../repo/params.yaml")
+    )
+    with pytest.raises(
+        InputError, match=r"key road\.file: expected a file inside the drive folder"
+    ):
+        read_drive_yaml(paths, "tiny", outside / "drive.yaml", folder=outside)

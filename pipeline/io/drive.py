@@ -150,8 +150,21 @@ _CHANNEL_KEYS = {"name", "gain", "offset", "sign"}
 
 
 class _Reader:
-    def __init__(self, source: Path) -> None:
+    def __init__(self, source: Path, folder: Path | None = None) -> None:
         self.source = str(source)
+        self.folder = folder
+
+    def file(self, paths: Paths, drive_id: str, name: str, key: str) -> Path:
+        """A file named at ``key``, confined to the drive's folder."""
+        if self.folder is None:
+            return paths.drive_file(drive_id, name, key)
+        base = self.folder.resolve()
+        path = (base / name).resolve()
+        if base not in path.parents:
+            raise InputError(
+                self.source, f"key {key}", "a file inside the drive folder", repr(name)
+            )
+        return path
 
     def mapping(self, data: Any, key: str, allowed: set[str], required: set[str]) -> dict:
         if not isinstance(data, dict):
@@ -300,7 +313,7 @@ class _Reader:
         self, paths: Paths, drive_id: str, data: dict, key: str, *, time_required: bool
     ) -> SourceSpec:
         name = self.string(data, "file", f"{key}.file")
-        file = paths.drive_file(drive_id, name, f"{key}.file")
+        file = self.file(paths, drive_id, name, f"{key}.file")
         fmt = data.get("format")
         if fmt is None:
             fmt = FORMATS.get(file.suffix.lower())
@@ -345,9 +358,16 @@ def read_drive_meta(paths: Paths, drive_id: str) -> DriveMeta:
     return read_drive_yaml(paths, drive_id, paths.drive_yaml(drive_id))
 
 
-def read_drive_yaml(paths: Paths, drive_id: str, source: Path) -> DriveMeta:
-    """Read and validate a drive.yaml at ``source`` whose files lie in the drive's folder."""
-    reader = _Reader(source)
+def read_drive_yaml(
+    paths: Paths, drive_id: str, source: Path, folder: Path | None = None
+) -> DriveMeta:
+    """Read and validate the drive.yaml at ``source``.
+
+    Its files lie in ``folder`` (default the repository's ``raw/drives/<drive_id>``), so that a
+    drive folder fresh from the car can be checked anywhere; the vehicle file is looked up in
+    the repository of ``paths``.
+    """
+    reader = _Reader(source, folder)
     data = read_yaml(source)
     data = reader.mapping(data, "", _TOP_KEYS, _TOP_KEYS - {"road_name", "payload_kg", "guessed"})
     _check_guessed(reader, data.get("guessed"))
