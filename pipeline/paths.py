@@ -50,6 +50,13 @@ def check_id(value: str, what: str, where: str = "") -> str:
     return value
 
 
+def _ids(folder: Path, keep) -> list[str]:
+    """Sorted names of the entries of ``folder`` that ``keep`` accepts (none without it)."""
+    if not folder.is_dir():
+        return []
+    return sorted(p.name for p in folder.iterdir() if keep(p))
+
+
 @dataclass(frozen=True)
 class Paths:
     """Locations of all inputs and outputs below one repository root."""
@@ -92,6 +99,10 @@ class Paths:
             )
         return path
 
+    def drive_ids(self) -> list[str]:
+        """The drive folders of ``raw/drives`` that hold a drive.yaml (for did-you-mean hints)."""
+        return _ids(self.raw_drives, lambda p: p.is_dir() and (p / "drive.yaml").is_file())
+
     @property
     def raw_vehicles(self) -> Path:
         return self.raw / "vehicles"
@@ -99,12 +110,20 @@ class Paths:
     def vehicle_yaml(self, vehicle_id: str) -> Path:
         return self.raw_vehicles / f"{check_id(vehicle_id, 'vehicle id')}.yaml"
 
+    def vehicle_ids(self) -> list[str]:
+        """The vehicle ids of ``raw/vehicles/<id>.yaml``."""
+        return [p[: -len(".yaml")] for p in _ids(self.raw_vehicles, lambda p: p.suffix == ".yaml")]
+
     @property
     def raw_calibration(self) -> Path:
         return self.raw / "calibration"
 
     def gauge_dir(self, gauge_id: str) -> Path:
         return self.raw_calibration / check_id(gauge_id, "gauge id")
+
+    def gauge_ids(self) -> list[str]:
+        """The gauge folders of ``raw/calibration``."""
+        return _ids(self.raw_calibration, Path.is_dir)
 
     def calibration_session(self, gauge_id: str, date_iso: str) -> Path:
         return self.gauge_dir(gauge_id) / f"{check_id(date_iso, 'calibration date')}.csv"

@@ -5,6 +5,7 @@ the drive's quality table. Also: ``validate`` exits 0 on the clean base drive.""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -171,7 +172,11 @@ def test_bad_input_gives_one_line_and_exit_2(tmp_path, capsys, case):
     code = main(argv)
     out, err = capsys.readouterr()
     assert code == 2, (out, err)
-    lines = err.strip().splitlines()
+    if "--json" in argv:  # the error is the one JSON document on stdout, its line inside
+        assert err == ""
+        lines = ["error: " + json.loads(out)["error"]["message"]]
+    else:
+        lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith("error: ") and "Traceback" not in err
     for fragment in case["error"]:
@@ -210,6 +215,10 @@ def test_real_process_exits_2_without_traceback(tmp_path, case_id):
     )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
-    lines = done.stderr.strip().splitlines()
+    if "--json" in argv:  # then stdout is the error as JSON and stderr is empty
+        assert done.stderr == ""
+        lines = [json.loads(done.stdout)["error"]["message"]]
+    else:
+        lines = done.stderr.strip().splitlines()
+        assert done.stdout == ""
     assert len(lines) == 1 and all(str(f) in lines[0] for f in case["error"]), done.stderr
-    assert done.stdout == ""

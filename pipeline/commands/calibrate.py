@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pipeline.calibration.settings import CalibrationSettings
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 from pipeline.io.atomic import write_bytes
 from pipeline.paths import Paths, check_id
 
@@ -34,23 +34,50 @@ def add_parser(subparsers: Any) -> None:
     )
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     fit = actions.add_parser("fit", help="fit all gauges, the named ones, or one session file")
-    fit.add_argument("--gauge", action="append", default=None, help="only this gauge (repeat)")
+    fit.add_argument(
+        "--gauge",
+        action="append",
+        default=None,
+        metavar="G",
+        help="only this gauge, a folder of raw/calibration (repeat for more)",
+    )
     fit.add_argument(
         "--data",
         type=Path,
         default=None,
+        metavar="FILE",
         help="fit this session CSV and print the result; records nothing",
     )
-    fit.add_argument("--json", action="store_true", help="print JSON")
+    fit.add_argument("--json", action="store_true", help="print the fits as JSON")
     show = actions.add_parser("show", help="show the recorded fits of a gauge")
-    show.add_argument("gauge")
-    show.add_argument("--json", action="store_true", help="print JSON")
+    show.add_argument("gauge", metavar="GAUGE", help="gauge id: a folder of raw/calibration")
+    show.add_argument("--json", action="store_true", help="print the fits as JSON")
     refit = actions.add_parser("refit", help="record a new session of a gauge and refit it")
-    refit.add_argument("gauge")
-    refit.add_argument("--data", type=Path, required=True, help="the session CSV")
-    refit.add_argument("--date", default=None, help="session date YYYY-MM-DD (default: today)")
-    refit.add_argument("--force", action="store_true", help="replace a session of that date")
-    refit.add_argument("--json", action="store_true", help="print JSON")
+    refit.add_argument(
+        "gauge", metavar="GAUGE", help="gauge id: a folder of raw/calibration (see --new)"
+    )
+    refit.add_argument(
+        "--data",
+        type=Path,
+        required=True,
+        metavar="FILE",
+        help="the session CSV (load_kg or load_N, voltage_V, direction, cycle)",
+    )
+    refit.add_argument(
+        "--date",
+        default=None,
+        metavar="D",
+        help="session date YYYY-MM-DD (default: today); valid from then on",
+    )
+    refit.add_argument(
+        "--force", action="store_true", help="replace the session of that date if there is one"
+    )
+    refit.add_argument(
+        "--new",
+        action="store_true",
+        help="the gauge is new: start raw/calibration/GAUGE (else an unknown gauge is refused)",
+    )
+    refit.add_argument("--json", action="store_true", help="print the gauge's fits as JSON")
     parser.set_defaults(func=run)
 
 
@@ -64,6 +91,18 @@ def _settings(paths: Paths) -> CalibrationSettings:
     data = read_yaml(paths.params)
     section = data.get("calibration") if isinstance(data, dict) else None
     return build_section(CalibrationSettings, section, str(paths.params), "calibration")
+
+
+def _known_gauge(paths: Paths, gauge_id: str, option: str, refit: bool = False) -> str:
+    """``gauge_id`` if it is a folder of raw/calibration, else a user error with the nearest."""
+    check_id(gauge_id, option)
+    known = paths.gauge_ids()
+    if gauge_id not in known:
+        hint = did_you_mean(gauge_id, known)
+        if refit:
+            hint = f"{hint} (or --new to start a new gauge)" if hint else "--new for a new gauge"
+        raise InputError(option, "", f"a gauge of {paths.raw_calibration}", repr(gauge_id), hint)
+    return gauge_id
 
 
 def _print(payload: Any, as_json: bool, lines: list[str]) -> None:
@@ -114,12 +153,17 @@ def run(args: argparse.Namespace) -> int:
         _print(fit.summary(), args.json, [_describe(fit)])
         return 0
     if args.action == "fit":
+        for gauge_id in args.gauge or ():
+            _known_gauge(paths, gauge_id, "--gauge")
         fits = stage.run(paths, _settings(paths), gauges=args.gauge)
         shown = {g: f for g, f in fits.items() if args.gauge is None or g in args.gauge}
         payload = {g: [f.summary() for f in fs] for g, fs in shown.items()}
         _print(payload, args.json, [_describe(f) for fs in shown.values() for f in fs])
         return 0
-    gauge_id = check_id(args.gauge, "gauge id")
+    if args.action == "show" or not args.new:
+        gauge_id = _known_gauge(paths, args.gauge, "GAUGE", refit=args.action == "refit")
+    else:
+        gauge_id = check_id(args.gauge, "GAUGE")
     if args.action == "show":
         fits = read_gauge_fits(paths.calibration_json(gauge_id))
         _print([f.summary() for f in fits], args.json, [_describe(f) for f in fits])

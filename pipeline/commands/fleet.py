@@ -5,7 +5,8 @@ in one worker (local processes by default, a dask.distributed cluster with ``--s
 skipping stages whose inputs, code and params did not change; then the calibration page and
 the fleet report over the drives that succeeded. Results do not depend on ``--workers``.
 A drive whose worker died is retried once (``fleet.retries``), then reported failed on one
-line; the other drives finish. Exit code 0, 1 when a drive failed, 2 for a user error.
+line; the other drives finish. Progress goes to stderr as each drive's stage ends (the stage's
+time, or skipped when unchanged). Exit code 0, 1 when a drive failed, 2 for a user error.
 """
 
 from __future__ import annotations
@@ -13,12 +14,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 import time
 
+from pipeline import progress
 from pipeline.config import load_config
 from pipeline.errors import InputError
-from pipeline.paths import Paths, check_id
+from pipeline.paths import Paths
 
 
 def add_parser(subparsers) -> None:
@@ -29,13 +32,24 @@ def add_parser(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="worker processes (default: fleet.workers)"
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes (default: fleet.workers)",
     )
     parser.add_argument(
-        "--scheduler", default=None, help="dask.distributed scheduler address, e.g. tcp://h:8786"
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask.distributed scheduler address, e.g. tcp://h:8786",
     )
     parser.add_argument(
-        "--drives", nargs="+", default=None, help="drive ids (default: the drives of params.yaml)"
+        "--drives",
+        nargs="+",
+        default=None,
+        metavar="ID",
+        help="drive ids, folders of raw/drives (default: the drives of params.yaml)",
     )
     parser.add_argument(
         "--all", action="store_true", help="every drive folder in raw/drives instead"
@@ -52,13 +66,17 @@ def add_parser(subparsers) -> None:
         "--section-length-m",
         type=float,
         default=250.0,
+        metavar="M",
         help="section length of synthesized drives (default 250 m)",
     )
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.set_defaults(func=run)
 
 
 def _drive_ids(args: argparse.Namespace, paths: Paths, config) -> list[str]:
+    from pipeline.commands._drives import check_drive_folders, check_listed_drives
+
     if args.all:
         if not paths.raw_drives.is_dir():
             raise InputError(str(paths.raw_drives), "", "a folder of drives", "none")
@@ -66,13 +84,8 @@ def _drive_ids(args: argparse.Namespace, paths: Paths, config) -> list[str]:
     elif args.drives:
         drives = list(dict.fromkeys(args.drives))
     else:
-        drives = list(config.drives)
-    for drive_id in drives:
-        check_id(drive_id, "--drives")
-        if not paths.drive_yaml(drive_id).is_file():
-            raise InputError(
-                "--drives", "", "drive folders with drive.yaml in raw/drives", drive_id
-            )
+        return list(check_listed_drives(config, paths))
+    check_drive_folders(paths, drives, "--all" if args.all else "--drives")
     return drives
 
 
@@ -92,7 +105,11 @@ def run(args: argparse.Namespace) -> int:
     drives = _drive_ids(args, paths, config)
     workers = config.fleet.workers if args.workers is None else args.workers
     # with --json, stdout is the JSON alone: the stages' progress lines go to stderr
-    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
+    with contextlib.ExitStack() as stack:
+        if args.json:
+            stack.enter_context(contextlib.redirect_stdout(sys.stderr))
+        if args.quiet:
+            stack.enter_context(_quiet())
         outcomes, report, seconds = _work(args, paths, config, drives, workers)
     ok = [o.drive_id for o in outcomes if o.status == "ok"]
     failed = [o for o in outcomes if o.status != "ok"]
@@ -120,12 +137,27 @@ def run(args: argparse.Namespace) -> int:
     return 2 if all(o.error_kind == "input" for o in failed) else 1
 
 
+@contextlib.contextmanager
+def _quiet():
+    """No progress lines, in this process and the workers it starts (they inherit the env)."""
+    before = os.environ.get(progress.ENV)
+    os.environ[progress.ENV] = "0"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(progress.ENV, None)
+        else:
+            os.environ[progress.ENV] = before
+
+
 def _work(args, paths: Paths, config, drives: list[str], workers: int):
     from pipeline.fleet.executor import DriveTask, run_tasks
     from pipeline.stages import PER_DRIVE_STAGES, run_stage
 
     start = time.perf_counter()
     run_stage("calibrate", config, paths)
+    progress.stage_done("all gauges", "calibrate", time.perf_counter() - start)
     tasks = [
         DriveTask(d, PER_DRIVE_STAGES, incremental=config.fleet.incremental and not args.force)
         for d in drives
@@ -145,7 +177,11 @@ def _work(args, paths: Paths, config, drives: list[str], workers: int):
         from pipeline.stages import fleet as fleet_stage
         from pipeline.stages import report as report_stage
 
+        began = time.perf_counter()
         report_stage.finish(config, paths)
+        progress.stage_done("all drives", "calibration report", time.perf_counter() - began)
+        began = time.perf_counter()
         fleet_stage.run(config, paths, ok)
+        progress.stage_done("all drives", "fleet", time.perf_counter() - began)
         report = str(paths.fleet_report_dir / "index.html")
     return outcomes, report, (drives_seconds, time.perf_counter() - start)

@@ -22,8 +22,13 @@ def add_parser(subparsers) -> None:
             "rear quarter cars of a vehicle parameter file; modes sorted by frequency."
         ),
     )
-    parser.add_argument("--vehicle", required=True, help="vehicle parameter YAML file")
-    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument(
+        "--vehicle",
+        required=True,
+        metavar="FILE",
+        help="vehicle parameter YAML file, e.g. raw/vehicles/sample-sedan.yaml",
+    )
+    parser.add_argument("--json", action="store_true", help="print the modes as JSON")
     parser.add_argument(
         "--frf-png",
         metavar="FILE",
@@ -31,6 +36,17 @@ def add_parser(subparsers) -> None:
         "tyre damping (body, wheel, tyre force) as a PNG figure",
     )
     parser.set_defaults(func=run)
+
+
+def _nearest_file(file: Path) -> str:
+    """The YAML files nearest to a missing ``file`` in its folder (or in raw/vehicles)."""
+    from pipeline.errors import did_you_mean
+
+    folder = file.parent if file.parent.is_dir() else Path("raw/vehicles")
+    if not folder.is_dir() or file.exists():
+        return ""
+    names = [str(folder / p.name) for p in folder.iterdir() if p.suffix in (".yaml", ".yml")]
+    return did_you_mean(str(folder / file.name), names)
 
 
 def read_vehicle(path: str) -> VehicleParameters:
@@ -44,7 +60,7 @@ def read_vehicle(path: str) -> VehicleParameters:
         text = file.read_text()
     except OSError as error:
         found = error.strerror or "unreadable"
-        raise InputError(path, "", "a readable vehicle file", found) from None
+        raise InputError(path, "", "a readable vehicle file", found, _nearest_file(file)) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:

@@ -2,7 +2,8 @@
 
 ``synth sample`` rewrites the bundled sample set (calibration sessions of the sample gauges and
 the two sample drives). ``synth drive ID`` writes one drive with the given road class, seed and
-options, e.g. for benchmarks and fleets.
+options, e.g. for benchmarks and fleets, and adds it to the drives of ``params.yaml`` (so that
+``run --drive ID`` and ``dvc repro`` analyse it; ``--no-register``: not).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import argparse
 import datetime as dt
 import json
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 from pipeline.io.raw_writer import write_calibration_session, write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths, check_id
@@ -53,20 +54,63 @@ def add_parser(subparsers) -> None:
     )
     sub = parser.add_subparsers(dest="synth_command", metavar="WHAT")
     sub.required = True
-    sample = sub.add_parser("sample", help="the bundled sample drives and calibrations")
-    sample.set_defaults(func=run_sample)
-    drive = sub.add_parser("drive", help="one synthetic drive")
-    drive.add_argument("drive_id")
-    drive.add_argument("--road-class", default="B", choices=list("ABCDEFGH"))
-    drive.add_argument("--seed", type=int, default=0)
-    drive.add_argument("--date", default="2026-12-01", help="drive date YYYY-MM-DD")
-    drive.add_argument("--road-source", default="survey", choices=["survey", "onboard"])
-    drive.add_argument("--survey-offset-m", type=float, default=0.0)
-    drive.add_argument(
-        "--length-scale", type=float, default=1.0, help="multiply the 2000 m section length"
+    sample = sub.add_parser(
+        "sample", help="rewrite the bundled sample drives and calibration sessions in raw/"
     )
-    drive.add_argument("--strain-rate-hz", type=float, default=200.0)
-    drive.add_argument("--vehicle", default="sample-sedan")
+    sample.set_defaults(func=run_sample)
+    drive = sub.add_parser(
+        "drive", help="one synthetic drive into raw/drives/ID, added to the drives of params.yaml"
+    )
+    drive.add_argument("drive_id", metavar="ID", help="drive id: the folder raw/drives/ID")
+    drive.add_argument(
+        "--road-class",
+        default="B",
+        choices=list("ABCDEFGH"),
+        help="ISO 8608 road class of the synthetic road (default B)",
+    )
+    drive.add_argument(
+        "--seed", type=int, default=0, help="random seed: the same seed, the same drive"
+    )
+    drive.add_argument("--date", default="2026-12-01", help="drive date YYYY-MM-DD")
+    drive.add_argument(
+        "--road-source",
+        default="survey",
+        choices=["survey", "onboard"],
+        help="survey: a profiler survey on its own distance axis; onboard: heights from "
+        "sensors on the car, on the time axis (default survey)",
+    )
+    drive.add_argument(
+        "--survey-offset-m",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="distance in m by which the survey starts before the drive (default 0)",
+    )
+    drive.add_argument(
+        "--length-scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="multiply the 2000 m section length (default 1)",
+    )
+    drive.add_argument(
+        "--strain-rate-hz",
+        type=float,
+        default=200.0,
+        metavar="HZ",
+        help="sample rate of the gauge voltages in Hz (default 200)",
+    )
+    drive.add_argument(
+        "--vehicle",
+        default="sample-sedan",
+        metavar="V",
+        help="vehicle id: raw/vehicles/V.yaml (default sample-sedan)",
+    )
+    drive.add_argument(
+        "--no-register",
+        action="store_true",
+        help="do not add the drive to the drives of params.yaml",
+    )
     drive.add_argument("--json", action="store_true", help="print what was written as JSON")
     drive.set_defaults(func=run_drive)
 
@@ -102,17 +146,35 @@ def run_drive(args: argparse.Namespace) -> int:
         strain_rate_hz=args.strain_rate_hz,
         vehicle_id=args.vehicle,
     )
+    check_id(args.vehicle, "--vehicle")
+    if args.vehicle not in paths.vehicle_ids():
+        raise InputError(
+            "--vehicle",
+            "",
+            f"a vehicle file in {paths.raw_vehicles}",
+            repr(args.vehicle),
+            did_you_mean(args.vehicle, paths.vehicle_ids()),
+        )
     vehicle = read_vehicle(paths, spec.vehicle_id)
     drive = synthesize_drive(spec, vehicle)
     write_raw_drive(paths, drive)
+    registered = False
+    if not args.no_register and paths.params.is_file():
+        from pipeline.commands._drives import add_to_params
+
+        registered = add_to_params(paths, spec.drive_id)
     summary = {
         "drive_id": spec.drive_id,
         "folder": str(paths.drive_dir(spec.drive_id)),
         "n_strain_samples": len(drive.strain),
         "duration_s": float(drive.truth.time_s[-1]),
         "distance_m": float(drive.truth.distance_m[-1]),
+        "added_to_params": registered,
     }
-    print(
-        json.dumps(summary, indent=2, sort_keys=True) if args.json else f"wrote {summary['folder']}"
-    )
+    if args.json:
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        print(f"wrote {summary['folder']}")
+        if registered:
+            print(f"added {spec.drive_id} to the drives of {paths.params}")
     return 0

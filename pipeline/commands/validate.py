@@ -1,24 +1,50 @@
-"""``validate DRIVE_DIR``: run every input check of a raw drive without processing it."""
+"""``validate DRIVE_DIR``: run every input check of a raw drive without processing it.
+
+The folder may be anywhere: in ``raw/drives`` of a repository (whose vehicles and calibrations
+are then used), or outside, e.g. fresh from the car, checked against the vehicles and
+calibrations of the repository at ``--root`` before it is copied into ``raw/drives``. Nothing
+is written, anywhere.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipeline.errors import InputError
-from pipeline.paths import Paths
+from pipeline.errors import InputError, did_you_mean
+from pipeline.paths import Paths, check_id
+
+
+@dataclass(frozen=True)
+class _FolderPaths(Paths):
+    """The repository's paths, with drive ``drive_id`` read from ``folder`` wherever it is."""
+
+    drive_id: str = ""
+    folder: Path = field(default_factory=Path)
+
+    def drive_dir(self, drive_id: str) -> Path:
+        if drive_id == self.drive_id:
+            return self.folder
+        return super().drive_dir(drive_id)
 
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "validate",
-        help="check a raw drive without processing it",
+        help="check a raw drive folder (anywhere) without processing it; writes nothing",
         description="Read and check drive.yaml, the strain, speed and road files, the vehicle "
-        "file and the gauges' calibrations of one drive folder (raw/drives/<ID>); write nothing. "
-        "Exit 0 when clean, 2 with one line naming the problem otherwise.",
+        "file and the gauges' calibrations of one drive folder; write nothing. The folder may "
+        "be in raw/drives or anywhere else (then the vehicles and calibrations of the "
+        "repository at --root are used). Exit 0 when clean, 2 with one line naming the "
+        "problem otherwise.",
     )
-    parser.add_argument("drive_dir", help="the drive folder, e.g. raw/drives/sample-expressway-b")
+    parser.add_argument(
+        "drive_dir",
+        metavar="DRIVE_DIR",
+        help="the drive folder with its drive.yaml, e.g. raw/drives/sample-expressway-b",
+    )
     parser.add_argument("--json", action="store_true", help="print the checks' counts as JSON")
     parser.set_defaults(func=run)
 
@@ -35,6 +61,7 @@ def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
             f"key strain.gauges.{wheel}",
             f"calibration sessions in raw/calibration/{gauge}",
             "none",
+            did_you_mean(gauge, [g for g in paths.gauge_ids() if g != gauge]),
         )
     dated = sorted((session_date(path), path) for path in sessions)
     usable = [path for date, path in dated if date <= meta.date]
@@ -52,31 +79,62 @@ def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
         read_gauge_fits(fits)
 
 
+def _drive_id(folder: Path) -> str:
+    """The drive id a folder outside raw/drives declares (its folder name if it names none)."""
+    from pipeline.io.yaml import read_yaml
+
+    data = read_yaml(folder / "drive.yaml")
+    declared = data.get("drive_id") if isinstance(data, dict) else None
+    return (
+        check_id(str(declared), str(folder / "drive.yaml"), "key drive_id")
+        if declared
+        else folder.name
+    )
+
+
+def _folder(text: str) -> Path:
+    """The drive folder named on the command line, or a user error with the nearest ones."""
+    folder = Path(text)
+    if not folder.is_dir():
+        parent = folder.parent if folder.parent.is_dir() else None
+        siblings = [p.name for p in parent.iterdir() if p.is_dir()] if parent else []
+        raise InputError(
+            text,
+            "",
+            "a drive folder containing drive.yaml",
+            "no such folder",
+            did_you_mean(folder.name, siblings),
+        )
+    if not (folder / "drive.yaml").is_file():
+        raise InputError(text, "", "a drive folder containing drive.yaml", "no drive.yaml")
+    return folder.resolve()
+
+
 def run(args: argparse.Namespace) -> int:
     from pipeline.config import IngestSettings, load_config
     from pipeline.io.vehicle import read_vehicle
     from pipeline.stages.ingest import ingest_drive
 
-    folder = Path(args.drive_dir).resolve()
-    if not (folder / "drive.yaml").is_file():
-        raise InputError(
-            str(args.drive_dir), "", "a drive folder containing drive.yaml", "no drive.yaml"
-        )
-    # the repository root holds raw/drives/<id>
-    root = folder.parents[2] if folder.parent.name == "drives" else Path(args.root).resolve()
-    paths = Paths.at(root)
-    if paths.drive_dir(folder.name).resolve() != folder:
-        raise InputError(
-            str(args.drive_dir), "", "a folder in raw/drives of the repository", str(folder)
-        )
+    folder = _folder(args.drive_dir)
+    in_repository = folder.parent.name == "drives" and folder.parent.parent.name == "raw"
+    if in_repository:
+        # raw/drives/<id> of a repository: its own vehicles, calibrations and params
+        paths = Paths.at(folder.parents[2])
+        drive_id = folder.name
+    else:
+        root = Path(args.root).resolve()
+        drive_id = _drive_id(folder)
+        paths = _FolderPaths(root, drive_id=drive_id, folder=folder)
     settings = load_config(paths.params).ingest if paths.params.is_file() else IngestSettings()
-    result = ingest_drive(paths, folder.name, settings)
+    result = ingest_drive(paths, drive_id, settings)
     read_vehicle(paths, result.meta.vehicle_id)
     for wheel, gauge in result.meta.strain.gauges.items():
         _check_gauge(paths, result.meta, wheel, gauge)
     flagged = result.quality[result.quality["action"].isin(["flagged", "dropped"])]
     summary = {
-        "drive_id": folder.name,
+        "drive_id": drive_id,
+        "folder": str(folder),
+        "in_raw_drives": in_repository,
         "strain_samples": len(result.signals),
         "profile_points": len(result.profile),
         "flags": [
@@ -86,15 +144,20 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.json:
         print(json.dumps(summary, indent=2, sort_keys=True))
-    else:
-        state = f"{len(summary['flags'])} warnings" if summary["flags"] else "clean"
+        return 0
+    state = f"{len(summary['flags'])} warnings" if summary["flags"] else "clean"
+    print(
+        f"{drive_id}: {summary['strain_samples']} strain samples, "
+        f"{summary['profile_points']} profile points; {state}"
+    )
+    for flag in summary["flags"]:
         print(
-            f"{folder.name}: {summary['strain_samples']} strain samples, "
-            f"{summary['profile_points']} profile points; {state}"
+            f"warning: {drive_id}: {flag['check']} ({flag['column']}): "
+            f"{flag['count']} samples {flag['action']}"
         )
-        for flag in summary["flags"]:
-            print(
-                f"warning: {folder.name}: {flag['check']} ({flag['column']}): "
-                f"{flag['count']} samples {flag['action']}"
-            )
+    if not in_repository:
+        print(
+            f"to analyse it: copy the folder to {paths.raw_drives / drive_id} "
+            "and add the id to the drives of params.yaml"
+        )
     return 0

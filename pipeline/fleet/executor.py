@@ -37,6 +37,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from multiprocessing.connection import wait
 
+from pipeline import progress
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.fleet import incremental
@@ -64,7 +65,7 @@ class DriveOutcome:
     """What happened to one drive task.
 
     ``status`` is ``"ok"`` or ``"failed"``; ``error_kind`` is ``""``, ``"input"`` (a user error,
-    ``input_error`` holds its four fields), ``"exception"`` or ``"worker died"``.
+    ``input_error`` holds its fields), ``"exception"`` or ``"worker died"``.
     ``peak_rss_MB`` is the peak resident memory of the worker process that ran the drive.
     """
 
@@ -76,7 +77,7 @@ class DriveOutcome:
     failed_stage: str = ""
     error_kind: str = ""
     error: str = ""
-    input_error: tuple[str, str, str, str] | None = None
+    input_error: tuple[str, ...] | None = None
     traceback: str = ""
     seconds: float = 0.0
     peak_rss_MB: float = float("nan")
@@ -148,9 +149,11 @@ def run_drive_task(
     stage = ""
     try:
         for stage in task.stages:
+            began = time.perf_counter()
             expected = incremental.expected_record(config, paths, stage, task.drive_id)
             if task.incremental and incremental.is_fresh(paths, stage, task.drive_id, expected):
                 skipped.append(stage)
+                progress.stage_done(task.drive_id, stage, None)
                 continue
             if in_worker and task.fault:
                 _inject_fault(paths, task, stage)
@@ -159,6 +162,7 @@ def run_drive_task(
             module.run_drive(config, paths, task.drive_id)
             incremental.write_record(paths, stage, task.drive_id, expected, before)
             ran.append(stage)
+            progress.stage_done(task.drive_id, stage, time.perf_counter() - began)
     except InputError as error:
         return DriveOutcome(
             task.drive_id,
@@ -168,7 +172,7 @@ def run_drive_task(
             failed_stage=stage,
             error_kind="input",
             error=str(error),
-            input_error=(error.source, error.where, error.expected, error.found),
+            input_error=error.fields(),
             seconds=time.perf_counter() - start,
             peak_rss_MB=_peak_rss_MB(),
             exception=None if in_worker else error,

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import Paths, check_id
 from pipeline.schema import TRACKS, WHEELS
@@ -166,6 +166,7 @@ def read_drive_meta(paths: Paths, drive_id: str) -> DriveMeta:
             "key vehicle",
             f"a vehicle file {paths.vehicle_yaml(vehicle_id).name} in raw/vehicles",
             repr(vehicle_id),
+            did_you_mean(vehicle_id, paths.vehicle_ids()),
         )
     date = data["date"]
     if isinstance(date, str):
@@ -183,6 +184,14 @@ def read_drive_meta(paths: Paths, drive_id: str) -> DriveMeta:
     gauges = reader.names(strain["gauges"], "strain.gauges", WHEELS)
     for wheel, gauge in gauges.items():
         check_id(gauge, str(source), f"key strain.gauges.{wheel}")
+        if not paths.gauge_dir(gauge).is_dir():
+            raise InputError(
+                str(source),
+                f"key strain.gauges.{wheel}",
+                "a gauge with calibration sessions in raw/calibration",
+                repr(gauge),
+                did_you_mean(gauge, paths.gauge_ids()),
+            )
     axis_unit = road.get("axis_unit", "m")
     if axis_unit in TIME_UNITS:
         axis_is_time, axis_scale = True, TIME_UNITS[axis_unit]
