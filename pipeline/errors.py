@@ -74,7 +74,8 @@ class InputWarning(UserWarning):
 def did_you_mean(value: str, known: Iterable[str], n: int = 3, listed: int = 8) -> str:
     """A hint naming the known ids nearest to a mistyped ``value`` (difflib, case-insensitive).
 
-    Returns ``"did you mean 'a'?"`` (or ``'a' or 'b'``) when some are close, else the known ids
+    Returns ``"did you mean 'a'?"`` (or ``'a' or 'b'``, at most ``n``) when some are close (a
+    similarity ratio of 0.6 or more, and within 0.1 of the best), else the known ids
     themselves (``"known: a, b"``, at most ``listed`` of them), or ``""`` when there are none.
     """
     names = sorted(set(known))
@@ -83,7 +84,14 @@ def did_you_mean(value: str, known: Iterable[str], n: int = 3, listed: int = 8) 
     by_lower: dict[str, str] = {}
     for name in names:
         by_lower.setdefault(name.lower(), name)
-    close = difflib.get_close_matches(str(value).lower(), list(by_lower), n=n, cutoff=0.6)
+    target = str(value).lower()
+    scored = sorted(
+        ((difflib.SequenceMatcher(None, target, name).ratio(), name) for name in by_lower),
+        key=lambda item: (-item[0], item[1]),
+    )
+    # the close ones, and of those only the nearly best (ids often share a long prefix)
+    best = scored[0][0]
+    close = [name for score, name in scored if score >= max(0.6, best - 0.1)][:n]
     if close:
         return "did you mean " + " or ".join(repr(by_lower[c]) for c in close) + "?"
     more = f", ... ({len(names)} in all)" if len(names) > listed else ""
