@@ -392,3 +392,18 @@ def test_the_executor_reports_each_stage_with_its_time_or_skipped(sandbox, monke
     monkeypatch.setenv(progress.ENV, "0")
     executor.run_drive_task(config, paths, task, in_worker=False)
     assert capsys.readouterr().err == ""
+
+
+def test_fleet_json_carries_a_drives_user_error_and_stderr_only_progress(sandbox, capsys):
+    _params(sandbox, [DRIVE])
+    _edit_drive(sandbox, "strain.unit", "Volt")
+    code = main(["--root", str(sandbox), "fleet", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 2
+    (drive,) = json.loads(out)["drives"]
+    assert drive["status"] == "failed" and drive["failed_stage"] == "ingest"
+    error = drive["input_error"]
+    assert error["where"] == "key strain.unit" and error["found"] == "'Volt'"
+    assert error["file"] == str(sandbox / "raw" / "drives" / DRIVE / "drive.yaml")
+    assert not [line for line in err.splitlines() if line.startswith("error")], err
+    assert "all gauges: calibrate" in err

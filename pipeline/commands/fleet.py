@@ -5,8 +5,9 @@ in one worker (local processes by default, a dask.distributed cluster with ``--s
 skipping stages whose inputs, code and params did not change; then the calibration page and
 the fleet report over the drives that succeeded. Results do not depend on ``--workers``.
 A drive whose worker died is retried once (``fleet.retries``), then reported failed on one
-line; the other drives finish. Progress goes to stderr as each drive's stage ends (the stage's
-time, or skipped when unchanged). Exit code 0, 1 when a drive failed, 2 for a user error.
+line (with ``--json``: in the JSON, a user error with its fields); the other drives finish.
+Progress goes to stderr as each drive's stage ends (the stage's time, or skipped when
+unchanged). Exit code 0, 1 when a drive failed, 2 for a user error.
 """
 
 from __future__ import annotations
@@ -92,18 +93,25 @@ def _drive_ids(args: argparse.Namespace, paths: Paths, config) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     paths = Paths.at(args.root)
     config = load_config(paths.params)
+    workers = config.fleet.workers if args.workers is None else args.workers
+    if workers < 1:  # before any work is done
+        raise InputError("--workers", "", "an integer >= 1", str(workers))
     if args.synthesize is not None:
         from pipeline.fleet.synthetic import write_synthetic_fleet
 
         if args.synthesize < 1 or not args.section_length_m > 0:
-            raise InputError("--synthesize", "", "N >= 1 and a positive section length", "")
+            raise InputError(
+                "--synthesize",
+                "",
+                "N >= 1 and a positive --section-length-m",
+                f"{args.synthesize} and {args.section_length_m:g}",
+            )
         specs = write_synthetic_fleet(
             paths, args.synthesize, section_length_m=args.section_length_m
         )
         if not args.drives and not args.all:
             args.drives = [s.drive_id for s in specs]
     drives = _drive_ids(args, paths, config)
-    workers = config.fleet.workers if args.workers is None else args.workers
     # with --json, stdout is the JSON alone: the stages' progress lines go to stderr
     with contextlib.ExitStack() as stack:
         if args.json:
@@ -117,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         summary = {
             "workers": workers,
             "backend": "dask" if args.scheduler else ("local" if workers > 1 else "serial"),
-            "drives": [o.summary() for o in outcomes],
+            "drives": [_summary(o) for o in outcomes],
             "n_ok": len(ok),
             "n_failed": len(failed),
             "drives_s": seconds[0],
@@ -130,11 +138,20 @@ def run(args: argparse.Namespace) -> int:
             if outcome.status == "ok":
                 print(outcome.line())
         print(f"{len(ok)} of {len(outcomes)} drives ok in {seconds[1]:.1f} s ({workers} workers)")
-    for outcome in failed:
-        print(f"error: {outcome.line()}", file=sys.stderr)
+    if not args.json:  # with --json the failures are in the JSON, stderr is progress only
+        for outcome in failed:
+            print(f"error: {outcome.line()}", file=sys.stderr)
     if not failed:
         return 0
     return 2 if all(o.error_kind == "input" for o in failed) else 1
+
+
+def _summary(outcome) -> dict:
+    """A drive's outcome as JSON; a user error also as its fields (``input_error``)."""
+    summary = outcome.summary()
+    if outcome.input_error is not None:
+        summary["input_error"] = InputError(*outcome.input_error).as_dict()
+    return summary
 
 
 @contextlib.contextmanager

@@ -95,15 +95,18 @@ def _drive_id(folder: Path) -> str:
 def _folder(text: str) -> Path:
     """The drive folder named on the command line, or a user error with the nearest ones."""
     folder = Path(text)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(text, "", "a drive folder containing drive.yaml", "a file")
     if not folder.is_dir():
         parent = folder.parent if folder.parent.is_dir() else None
         siblings = [p.name for p in parent.iterdir() if p.is_dir()] if parent else []
+        close = did_you_mean(folder.name, [s for s in siblings if not s.startswith(".")])
         raise InputError(
             text,
             "",
             "a drive folder containing drive.yaml",
             "no such folder",
-            did_you_mean(folder.name, siblings),
+            close if close.startswith("did you mean") else "",
         )
     if not (folder / "drive.yaml").is_file():
         raise InputError(text, "", "a drive folder containing drive.yaml", "no drive.yaml")
