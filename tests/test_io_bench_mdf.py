@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_two_minute_mdf4_drive_ingests_like_its_csv_files(tmp_path):
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     shutil.copytree(ROOT / "raw" / "vehicles", tmp_path / "raw" / "vehicles")
+    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     argv = ["--root", str(tmp_path), "synth", "drive", "d", "--length-scale", "0.2"]
     assert main([*argv, "--strain-rate-hz", "1000", "--seed", "3"]) == 0
     paths = Paths.at(tmp_path)

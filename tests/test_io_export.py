@@ -25,6 +25,7 @@ BASE = ROOT / "tests" / "bad_inputs" / "base"
 def repo(tmp_path):
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     shutil.copytree(ROOT / "raw" / "vehicles", tmp_path / "raw" / "vehicles")
+    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     shutil.copytree(BASE, tmp_path / "raw" / "drives" / "tiny")
     paths = Paths.at(tmp_path)
     rng = np.random.default_rng(4)

@@ -28,6 +28,7 @@ WHEELS = ("FL", "FR", "RL", "RR")
 def _repo(tmp_path: Path) -> Paths:
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     shutil.copytree(ROOT / "raw" / "vehicles", tmp_path / "raw" / "vehicles")
+    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     shutil.copytree(BASE, tmp_path / "raw" / "drives" / "tiny")
     return Paths.at(tmp_path)
 
@@ -357,7 +358,6 @@ def test_static_load_check_runs_on_an_ingest_result(tmp_path):
     from pipeline.stages.loads import drive_loads
 
     paths = _repo(tmp_path)
-    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     assert main(["--root", str(tmp_path), "stage", "calibrate"]) == 0
     meta = _meta(paths)
     meta["strain"]["unit"] = "mV"

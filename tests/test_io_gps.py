@@ -84,6 +84,7 @@ def test_gps_speed_gives_distance_and_speed_of_a_noisy_track():
 def test_ingest_with_a_gps_track_instead_of_a_speed_channel(tmp_path):
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     shutil.copytree(ROOT / "raw" / "vehicles", tmp_path / "raw" / "vehicles")
+    shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     shutil.copytree(BASE, tmp_path / "raw" / "drives" / "tiny")
     paths = Paths.at(tmp_path)
     reference = ingest_drive(paths, "tiny", IngestSettings())

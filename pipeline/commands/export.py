@@ -39,7 +39,9 @@ def add_parser(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--drive", required=True, help="drive id (processed by run or repro)")
-    parser.add_argument("--format", required=True, choices=sorted(EXTENSIONS))
+    parser.add_argument(
+        "--format", required=True, choices=sorted(EXTENSIONS), help="the output file's format"
+    )
     parser.add_argument(
         "--simulated",
         action="append",

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 from pipeline.io.sources import FORMATS, ChannelSpec, CsvOptions, SourceSpec
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import Paths, check_id
@@ -382,6 +382,7 @@ def read_drive_yaml(
             "key vehicle",
             f"a vehicle file {paths.vehicle_yaml(vehicle_id).name} in raw/vehicles",
             repr(vehicle_id),
+            did_you_mean(vehicle_id, paths.vehicle_ids()),
         )
     date = data["date"]
     if isinstance(date, str):
@@ -404,6 +405,14 @@ def read_drive_yaml(
     gauges = reader.names(strain["gauges"], "strain.gauges", WHEELS)
     for wheel, gauge in gauges.items():
         check_id(gauge, str(source), f"key strain.gauges.{wheel}")
+        if not paths.gauge_dir(gauge).is_dir():
+            raise InputError(
+                str(source),
+                f"key strain.gauges.{wheel}",
+                "a gauge with calibration sessions in raw/calibration",
+                repr(gauge),
+                did_you_mean(gauge, paths.gauge_ids()),
+            )
     strain_unit, volt_scale = reader.unit(strain, "unit", "strain.unit", VOLTAGE_UNITS)
     return DriveMeta(
         drive_id=drive_id,

@@ -312,13 +312,13 @@
   # V read as mV: voltages 1000 times too small, all within range; the static wheel-load sum
   # then misses the vehicle's weight (stage loads, reached through `run`)
   command: args
-  args: [--root, "{root}", run, --drive, tiny]
+  args: [--root, "{root}", run, --drive, tiny, --quiet]
   edits: [{op: set, key: strain.unit, value: mV}]
   error: [drive.yaml, key strain.unit, a static wheel-load sum within 25% of the vehicle's weight, "voltages in V declared as mV? set strain.unit: V"]
 - id: strain_static_sum_beyond_limit_without_payload
   # 400 kg on board not declared: the static sum is 30 % above the vehicle file's weight
   command: args
-  args: [--root, "{root}", run, --drive, tiny]
+  args: [--root, "{root}", run, --drive, tiny, --quiet]
   params: {ingest: {max_static_load_error: 0.01}}
   edits: [{op: set, key: payload_kg, value: 600}]
   error: [drive.yaml, key strain.unit, "within 1% of the vehicle's weight", "payload_kg 600 kg", "or declare the load on board as payload_kg"]
