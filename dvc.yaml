@@ -158,6 +158,8 @@ stages:
       - processed/simulated
       - processed/sections
       - processed/roughness
+      - processed/profile
+      - processed/alignment
       - raw/drives
       - raw/vehicles
       - processed/quality/loads
@@ -170,6 +172,7 @@ stages:
     params:
       - drives
       - comparison
+      - report
     outs:
       - processed/comparison:
           persist: true
@@ -207,6 +210,8 @@ stages:
       - pipeline/schema.py
     params:
       - drives
+      - comparison
+      - report
     outs:
       - reports/drives:
           persist: true

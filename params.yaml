@@ -62,3 +62,12 @@ fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)
   incremental: true   # skip a drive's stage when its inputs, code and params hashes are unchanged
   retries: 1          # reruns of a drive whose worker process died
+
+report:                            # what the comparison excludes; the reports' acceptance limits
+  min_road_coverage: 0.999         # share of a section the road profile must cover to be compared
+  max_static_mismatch_pct: 3.0     # measured static sum vs vehicle file weight: warn beyond it
+  max_linearity_pct_fs: 1.0        # calibration acceptance limits, % of full scale ...
+  max_hysteresis_pct_fs: 1.0
+  max_repeatability_pct_fs: 0.5
+  max_sensitivity_drift_pct: 2.0   # ... change of sensitivity between sessions, %
+  max_zero_drift_mV: 5.0           # ... change of the zero between sessions, mV

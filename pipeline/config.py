@@ -105,6 +105,29 @@ class ComparisonSettings:
 
 
 @dataclass(frozen=True)
+class ReportSettings:
+    """What the comparison excludes and the acceptance limits the reports judge against.
+
+    ``min_road_coverage``: smallest share of a section's length the road profile must cover
+    for the section to enter any statistic (standstill and partial sections never do).
+    ``max_static_mismatch_pct``: largest difference (%) between the measured static sum of
+    the four wheels and the vehicle file's weight before the drive page warns at its top.
+    The calibration limits, each in % of full scale (FS) except ``max_sensitivity_drift_pct``
+    (change of a gauge's sensitivity between consecutive sessions, %) and
+    ``max_zero_drift_mV`` (change of its zero between sessions, mV), mark a gauge's session
+    as outside its limits in the calibration page.
+    """
+
+    min_road_coverage: float = 0.999
+    max_static_mismatch_pct: float = 3.0
+    max_linearity_pct_fs: float = 1.0
+    max_hysteresis_pct_fs: float = 1.0
+    max_repeatability_pct_fs: float = 0.5
+    max_sensitivity_drift_pct: float = 2.0
+    max_zero_drift_mV: float = 5.0
+
+
+@dataclass(frozen=True)
 class FleetSettings:
     """How drives are fanned out (``fleet`` command and every per-drive DVC stage).
 
@@ -132,6 +155,7 @@ class PipelineConfig:
     roughness: RoughnessSettings = field(default_factory=RoughnessSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     comparison: ComparisonSettings = field(default_factory=ComparisonSettings)
+    report: ReportSettings = field(default_factory=ReportSettings)
     fleet: FleetSettings = field(default_factory=FleetSettings)
 
 
@@ -148,6 +172,7 @@ def _section_classes() -> dict[str, type]:
         "roughness": RoughnessSettings,
         "simulation": SimulationSettings,
         "comparison": ComparisonSettings,
+        "report": ReportSettings,
         "fleet": FleetSettings,
     }
 

@@ -171,3 +171,127 @@ def test_static_loads_are_read_from_the_loads_quality_rows():
         ]
     )
     assert measured_static_loads(frame) == {"FL": 4500.0, "RR": 3100.0}
+
+
+def _with_a_standstill(rng):
+    """Three sections; the last (samples 4000-4400) is a partial standstill."""
+    smoothed, simulated, sections, roughness = _tables(rng)
+    n_extra = 400
+    time = np.arange(4000 + n_extra) / RATE_HZ
+    extra = pd.DataFrame({"time_s": time[4000:], "distance_m": 80000.0})
+    for wheel in WHEELS:
+        extra[f"{wheel}_load_N"] = 3100.0
+    smoothed = pd.concat([smoothed, extra], ignore_index=True)
+    sims = []
+    for (model, tyre), sim in simulated.groupby(["model", "tyre_model"], sort=True):
+        tail = extra.assign(model=model, tyre_model=tyre)
+        for wheel in WHEELS:
+            tail[f"{wheel}_airborne"] = False
+        sims.append(pd.concat([sim, tail], ignore_index=True))
+    simulated = pd.concat(sims, ignore_index=True)
+    sections = pd.concat(
+        [
+            sections.assign(length_m=2000.0, regime="steady", partial=False),
+            pd.DataFrame(
+                {
+                    "section_id": [2],
+                    "start_index": [4000],
+                    "end_index": [4000 + n_extra],
+                    "nominal_speed_kmh": [np.nan],
+                    "mean_speed_kmh": [0.0],
+                    "steady": [False],
+                    "length_m": [0.4],
+                    "regime": ["standstill"],
+                    "partial": [True],
+                }
+            ),
+        ],
+        ignore_index=True,
+    )
+    roughness = pd.concat(
+        [
+            roughness,
+            pd.DataFrame({"section_id": [2, 2], "track": ["left", "right"], "iri_m_per_km": 13.9}),
+        ],
+        ignore_index=True,
+    )
+    return smoothed, simulated, sections, roughness
+
+
+STATIC = {w: 2900.0 for w in WHEELS}
+
+
+def test_no_statistic_comes_from_a_standstill_or_partial_section():
+    smoothed, simulated, sections, roughness = _with_a_standstill(np.random.default_rng(4))
+    table = comparison_table(smoothed, simulated, sections, roughness, simulated_static_N=STATIC)
+    excluded = table[table["section_id"] == 2]
+    assert len(excluded) == 2 * 4 and not excluded["included"].any()
+    assert (excluded["exclusion_reason"].str.startswith("standstill; partial")).all()
+    numbers = [c for c in table.columns if c.startswith(("measured_", "simulated_"))] + [
+        "rmse_N",
+        "bias_N",
+        "bias_pct",
+        "rmse_unbiased_N",
+        "correlation",
+        "coherence",
+        "damage_ratio",
+        "iri_m_per_km",
+        "n_samples",
+    ]
+    assert excluded[numbers].isna().all().all()
+    # whatever the excluded section holds (a wild load, a huge IRI), nothing else changes
+    wild = smoothed.copy()
+    wild.loc[4000:, [f"{w}_load_N" for w in WHEELS]] = -1e6
+    rough = roughness.assign(
+        iri_m_per_km=np.where(roughness["section_id"] == 2, 999.0, roughness["iri_m_per_km"])
+    )
+    again = comparison_table(wild, simulated, sections, rough, simulated_static_N=STATIC)
+    pd.testing.assert_frame_equal(table, again)
+    metrics = drive_metrics(table, "full_car", "point")
+    assert metrics == drive_metrics(again, "full_car", "point")
+    assert set(metrics["speed_classes"]) == {"60_kmh", "80_kmh"}
+    from pipeline.analysis.statistics import speed_class_tests, steady_rows
+
+    assert set(steady_rows(table, "full_car", "point")["section_id"]) == {0, 1}
+    # a steady but excluded section (e.g. not covered by the road) is left out too
+    flagged = table.assign(included=table["section_id"] == 0)
+    assert set(steady_rows(flagged, "full_car", "point")["section_id"]) == {0}
+    tests = speed_class_tests(flagged, "full_car", "point")
+    assert set(tests["nominal_speed_kmh"]) == {60.0}
+
+
+def test_bias_and_bias_removed_rmse_against_a_direct_computation():
+    rng = np.random.default_rng(5)
+    n = 6000
+    measured = 4000 + 300 * np.sin(np.arange(n) / 7.0) + rng.normal(0, 40, n)
+    simulated = 0.92 * measured + 50 + rng.normal(0, 60, n)  # a model 8 % light
+    out = agreement(measured, simulated, RATE_HZ)
+    error = simulated - measured
+    assert out["bias_N"] == pytest.approx(error.mean(), rel=1e-12)
+    assert out["rmse_unbiased_N"] == pytest.approx(
+        np.sqrt(np.sum((error - error.mean()) ** 2) / n), rel=1e-12
+    )
+    assert out["rmse_N"] ** 2 == pytest.approx(out["bias_N"] ** 2 + out["rmse_unbiased_N"] ** 2)
+    assert out["bias_N"] < 0  # the light model is below the measurement
+
+
+def test_dlc_over_the_vehicle_static_load_is_one_reference_for_both():
+    smoothed, simulated, sections, roughness = _tables(np.random.default_rng(6))
+    table = comparison_table(
+        smoothed,
+        simulated,
+        sections,
+        roughness,
+        measured_static_N={w: 3300.0 for w in WHEELS},
+        simulated_static_N=STATIC,
+    )
+    assert (table["vehicle_static_N"] == 2900.0).all()
+    np.testing.assert_allclose(table["measured_dlc_vehicle_static"], table["measured_std_N"] / 2900)
+    np.testing.assert_allclose(
+        table["simulated_dlc_vehicle_static"], table["simulated_std_N"] / 2900
+    )
+    np.testing.assert_allclose(table["measured_dlc"], table["measured_std_N"] / 3300)
+    fl = table[(table["wheel"] == "FL") & (table["section_id"] == 0)].iloc[0]
+    segment = smoothed["FL_load_N"].to_numpy()[:2000]
+    assert fl["measured_min_N"] == segment.min()
+    assert fl["bias_pct"] == pytest.approx(100 * fl["bias_N"] / segment.mean())

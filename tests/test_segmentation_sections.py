@@ -366,3 +366,48 @@ def test_split_rejects_bad_signals() -> None:
         split_sections(t, t[:4], np.ones(5))
     with pytest.raises(InputError):
         split_sections([], [], [])
+
+
+def test_standstill_partial_and_uncovered_sections_are_excluded_with_their_reason() -> None:
+    from pipeline.segmentation.sections import road_coverage, section_inclusion
+
+    drive = plan_drive(40.0, SPEED_PLAN)
+    table = split(drive)
+    # the plan ends with a stop: the last, partial section is the standstill remainder
+    coverage = road_coverage(table["start_m"], table["end_m"], 0.0, 7000.0)
+    flags = section_inclusion(table, coverage)
+    assert list(flags["section_id"]) == list(table["section_id"])
+    last = flags.iloc[-1]
+    assert not last["included"] and "partial" in last["exclusion_reason"]
+    assert len(table) == 5 and table["length_m"].iloc[-1] < 2000.0
+    # the profile ends halfway through section 3
+    fourth = flags.iloc[3]
+    assert fourth["road_coverage"] == pytest.approx(0.5)
+    assert not fourth["included"]
+    assert fourth["exclusion_reason"] == "road profile covers 50.0 % of it"
+    assert flags["included"].iloc[:3].all()
+    assert (flags["exclusion_reason"].iloc[:3] == "").all()
+    # a standstill and a zero-length section, independently of coverage
+    made = pd.DataFrame(
+        {
+            "section_id": [0, 1, 2],
+            "length_m": [2000.0, 0.0, 300.0],
+            "regime": ["steady", "standstill", "standstill"],
+            "partial": [False, True, False],
+        }
+    )
+    flags = section_inclusion(made)
+    assert list(flags["included"]) == [True, False, False]
+    assert flags["exclusion_reason"].iloc[1] == "standstill; zero length"
+    assert flags["exclusion_reason"].iloc[2] == "standstill"
+    assert np.isnan(flags["road_coverage"]).all()
+
+
+def test_road_coverage_is_the_covered_share() -> None:
+    from pipeline.segmentation.sections import road_coverage
+
+    share = road_coverage(
+        [-50.0, 0.0, 900.0, 1200.0, 5.0], [50.0, 100.0, 1100.0, 1300.0, 5.0], 0.0, 1000.0
+    )
+    np.testing.assert_allclose(share[:4], [0.5, 1.0, 0.5, 0.0])
+    assert np.isnan(share[4])

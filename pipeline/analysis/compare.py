@@ -5,8 +5,11 @@ For a load record ``F`` (N) with static load ``F_st``:
 - dynamic load coefficient (Sweatman) ``DLC = std(F) / F_st``;
 - fourth-power road-stress factor ``E[(F / F_st)^4]`` (for a Gaussian load
   ``1 + 6 DLC^2 + 3 DLC^4``);
-- loss of contact: the fraction of samples with ``F <= 0`` (for the simulation also the
-  model's own airborne flag);
+- loss of contact (lift-off): the fraction of samples with ``F <= 0`` (for the simulation
+  also the model's own airborne flag), and the smallest load ``min_N``;
+- agreement: RMSE of ``simulated - measured``, its mean (the bias) and the RMSE with the bias
+  removed (the standard deviation of the error), so that an offset of the static load is not
+  read as a dynamic disagreement;
 - load spectrum: rainflow ranges (ASTM E1049-85) and the Miner damage
   ``D = sum n_i (S_i / S_ref)^m / N_ref`` with S-N slope ``m``.
 
@@ -15,7 +18,14 @@ mean over the first standstill of the drive (``static load`` rows of the ``loads
 table); for the simulation, the vehicle model's static wheel load. A section mean is used only
 where no static load is given. Against the section mean, the DLC would absorb any offset of the
 calibrated load (drift, load transfer) into the denominator only, and simulated and measured DLC
-of the same wheel would be divided by different numbers for the same car.
+of the same wheel would be divided by different numbers for the same car. Both are therefore
+also given over one stated reference, the vehicle file's static wheel load
+(``vehicle_static_N``): ``{measured,simulated}_dlc_vehicle_static``.
+
+Sections that are standstill, partial or not fully covered by the road profile
+(:func:`pipeline.segmentation.sections.section_inclusion`) keep their rows, marked
+``included`` false with their ``exclusion_reason``, and carry no statistic (NaN): nothing
+computed from them reaches a table, a figure or a metric.
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ LOAD_STATISTICS = (
     "static_N",
     "mean_N",
     "std_N",
+    "min_N",
     "dlc",
     "peak_N",
     "p95_N",
@@ -49,6 +60,8 @@ LOAD_STATISTICS = (
 )
 AGREEMENT = (
     "rmse_N",
+    "bias_N",
+    "rmse_unbiased_N",
     "nrmse",
     "correlation",
     "peak_ratio",
@@ -97,6 +110,7 @@ def load_statistics(
         f"{prefix}_static_N": static,
         f"{prefix}_mean_N": float(values.mean()),
         f"{prefix}_std_N": std,
+        f"{prefix}_min_N": float(values.min()),
         f"{prefix}_dlc": std / static if static > 0 else np.nan,
         f"{prefix}_peak_N": float(values.max()),
         f"{prefix}_p95_N": float(np.percentile(values, 95)),
@@ -149,10 +163,12 @@ def agreement(
 ) -> dict[str, float]:
     """RMSE, normalised RMSE, correlation, peak ratio and coherence of two aligned records.
 
-    ``nrmse`` is the RMSE over the measured standard deviation; ``peak_ratio`` simulated peak
-    over measured peak. Coherence is Welch's magnitude squared coherence averaged over
-    :data:`COHERENCE_BAND_HZ`; ``psd_peak_hz_*`` the frequency of the largest PSD value of the
-    dynamic load within that band.
+    ``bias_N`` is the mean of ``simulated - measured`` (positive: the model is heavier),
+    ``rmse_unbiased_N`` the RMSE after removing it (``sqrt(rmse^2 - bias^2)``, the standard
+    deviation of the error). ``nrmse`` is the RMSE over the measured standard deviation;
+    ``peak_ratio`` simulated peak over measured peak. Coherence is Welch's magnitude squared
+    coherence averaged over :data:`COHERENCE_BAND_HZ`; ``psd_peak_hz_*`` the frequency of the
+    largest PSD value of the dynamic load within that band.
     """
     ok = np.isfinite(measured_N) & np.isfinite(simulated_N)
     m, s = measured_N[ok], simulated_N[ok]
@@ -162,6 +178,8 @@ def agreement(
     error = m - s
     rmse = float(np.sqrt(np.mean(error**2)))
     out["rmse_N"] = rmse
+    out["bias_N"] = float(np.mean(-error))
+    out["rmse_unbiased_N"] = float(np.std(error))
     out["nrmse"] = rmse / float(m.std()) if m.std() > 0 else np.nan
     out["correlation"] = float(np.corrcoef(m, s)[0, 1]) if m.std() > 0 and s.std() > 0 else np.nan
     out["peak_ratio"] = float(s.max() / m.max()) if m.max() > 0 else np.nan
@@ -185,6 +203,7 @@ def comparison_table(
     measured_static_N: Mapping[str, float] | None = None,
     simulated_static_N: Mapping[str, float] | None = None,
     durability: DurabilitySettings | None = None,
+    inclusion: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """One row per section x wheel x (model, tyre model).
 
@@ -205,14 +224,22 @@ def comparison_table(
         without one uses its section mean.
     durability : DurabilitySettings, optional
         S-N curve of the Miner damage.
+    inclusion : DataFrame, optional
+        :func:`pipeline.segmentation.sections.section_inclusion` of ``sections`` (default:
+        computed from ``sections`` without a road-coverage check).
 
     Returns
     -------
     DataFrame
-        Identifiers, speed and IRI, ``measured_*`` and ``simulated_*`` for
-        :data:`LOAD_STATISTICS`, ``simulated_airborne_fraction``, ``damage_ratio`` (simulated
-        over measured), ``n_samples`` and :data:`AGREEMENT`.
+        Identifiers, speed and IRI, ``included``, ``exclusion_reason``, ``road_coverage``,
+        ``measured_*`` and ``simulated_*`` for :data:`LOAD_STATISTICS`,
+        ``simulated_airborne_fraction``, ``damage_ratio`` (simulated over measured),
+        ``vehicle_static_N`` and ``{measured,simulated}_dlc_vehicle_static`` (both standard
+        deviations over it), ``bias_pct`` (``bias_N`` over the measured mean, %),
+        ``n_samples`` and :data:`AGREEMENT`. Every statistic of an excluded section is NaN.
     """
+    from pipeline.segmentation.sections import section_inclusion
+
     measured_static_N = dict(measured_static_N or {})
     simulated_static_N = dict(simulated_static_N or {})
     time = smoothed[schema.TIME].to_numpy()
@@ -220,6 +247,9 @@ def comparison_table(
     iri = roughness.pivot_table(index="section_id", columns="track", values="iri_m_per_km")
     measured_all = {w: smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS}
     measured_stats: dict[tuple[int, str], dict[str, float]] = {}  # the same for every model
+    if inclusion is None:
+        inclusion = section_inclusion(sections)
+    flags = inclusion.set_index("section_id")
     rows = []
     combinations = (
         simulated.groupby(["model", "tyre_model"], sort=True)
@@ -246,6 +276,16 @@ def comparison_table(
                     if section.section_id in iri.index and track in iri.columns
                     else np.nan,
                 }
+                flag = flags.loc[int(section.section_id)]
+                row |= {
+                    "included": bool(flag["included"]),
+                    "exclusion_reason": str(flag["exclusion_reason"]),
+                    "road_coverage": float(flag["road_coverage"]),
+                }
+                if not row["included"]:
+                    row["iri_m_per_km"] = np.nan
+                    rows.append(row)
+                    continue
                 key = (int(section.section_id), wheel)
                 if key not in measured_stats:
                     measured_stats[key] = load_statistics(
@@ -263,9 +303,61 @@ def comparison_table(
                     if row["measured_damage"] > 0
                     else np.nan
                 )
+                reference = simulated_static_N.get(wheel, np.nan)
+                row["vehicle_static_N"] = reference
+                for source in ("measured", "simulated"):
+                    row[f"{source}_dlc_vehicle_static"] = (
+                        row[f"{source}_std_N"] / reference if reference > 0 else np.nan
+                    )
                 row |= agreement(measured, simulated_load, rate)
+                mean = row["measured_mean_N"]
+                row["bias_pct"] = (
+                    100.0 * row["bias_N"] / mean if np.isfinite(mean) and mean > 0 else np.nan
+                )
                 rows.append(row)
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=comparison_columns(rows))
+
+
+IDENTIFIERS = (
+    schema.SECTION_ID,
+    "wheel",
+    "model",
+    "tyre_model",
+    "nominal_speed_kmh",
+    "mean_speed_kmh",
+    "steady",
+    "iri_m_per_km",
+    "included",
+    "exclusion_reason",
+    "road_coverage",
+)
+
+
+def comparison_columns(rows: list[dict]) -> list[str]:
+    """The comparison table's columns: the identifiers, then every statistic in row order
+    (a table whose sections are all excluded still has every column)."""
+    columns = list(IDENTIFIERS)
+    for source in ("measured", "simulated"):
+        columns += [f"{source}_{k}" for k in LOAD_STATISTICS]
+    columns += [
+        "simulated_airborne_fraction",
+        "damage_ratio",
+        "vehicle_static_N",
+        "measured_dlc_vehicle_static",
+        "simulated_dlc_vehicle_static",
+        "n_samples",
+        *AGREEMENT,
+        "bias_pct",
+    ]
+    extra = [k for row in rows for k in row if k not in columns]
+    return columns + list(dict.fromkeys(extra))
+
+
+def included_mask(comparison: pd.DataFrame) -> pd.Series:
+    """True for rows of included sections (every row of a table without ``included``)."""
+    if "included" not in comparison:
+        return pd.Series(True, index=comparison.index)
+    return comparison["included"].astype(bool)
 
 
 def drive_metrics(comparison: pd.DataFrame, model: str, tyre_model: str) -> dict:
@@ -273,7 +365,8 @@ def drive_metrics(comparison: pd.DataFrame, model: str, tyre_model: str) -> dict
     chosen = comparison[
         (comparison["model"] == model)
         & (comparison["tyre_model"] == tyre_model)
-        & comparison["steady"]
+        & comparison["steady"].astype(bool)
+        & included_mask(comparison)
     ]
     out: dict = {"model": model, "tyre_model": tyre_model, "speed_classes": {}}
     for speed, group in chosen.groupby("nominal_speed_kmh", sort=True):
@@ -288,6 +381,9 @@ def drive_metrics(comparison: pd.DataFrame, model: str, tyre_model: str) -> dict
             "damage_measured": float(f"{group['measured_damage'].sum():.6g}"),
             "damage_simulated": float(f"{group['simulated_damage'].sum():.6g}"),
             "airborne_simulated": round(float(group["simulated_airborne_fraction"].mean()), 6),
+            "liftoff_measured": round(float(group["measured_contact_loss_fraction"].mean()), 6),
+            "bias_N": round(float(group["bias_N"].mean()), 3),
+            "rmse_unbiased_N": round(float(group["rmse_unbiased_N"].mean()), 3),
         }
     if len(chosen):
         out["rmse_N"] = round(float(chosen["rmse_N"].mean()), 3)

@@ -36,13 +36,20 @@ def scan_comparisons(
     return pl.concat(frames, how="diagonal_relaxed")
 
 
+def reference_rows(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pl.Expr:
+    """Filter of the steady rows of one (model, tyre model) from included sections (tables
+    written before ``included`` existed count every row as included)."""
+    keep = (pl.col("model") == model) & (pl.col("tyre_model") == tyre_model) & pl.col("steady")
+    if "included" in comparisons.collect_schema().names():
+        keep = keep & pl.col("included").fill_null(True)
+    return keep
+
+
 def regression_rows(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pd.DataFrame:
     """Steady section x wheel rows of the reference model with finite DLC, IRI and speed;
     ``sqrt_speed`` in sqrt(m/s)."""
     rows = (
-        comparisons.filter(
-            (pl.col("model") == model) & (pl.col("tyre_model") == tyre_model) & pl.col("steady")
-        )
+        comparisons.filter(reference_rows(comparisons, model, tyre_model))
         .select(["drive_id", "vehicle_id", "measured_dlc", "iri_m_per_km", "mean_speed_kmh"])
         .drop_nulls()
         .filter(
@@ -106,9 +113,7 @@ def dlc_mixed_model(
 def fleet_summary(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pd.DataFrame:
     """Per drive and speed class (steady sections): mean DLC, IRI, peak load, RMSE."""
     return (
-        comparisons.filter(
-            (pl.col("model") == model) & (pl.col("tyre_model") == tyre_model) & pl.col("steady")
-        )
+        comparisons.filter(reference_rows(comparisons, model, tyre_model))
         .group_by(["drive_id", "nominal_speed_kmh"])
         .agg(
             pl.col("iri_m_per_km").mean().alias("iri_m_per_km"),

@@ -45,11 +45,16 @@ PEAK_FORMULA = "measured_peak_N ~ iri_m_per_km + speed_mps + C(wheel)"
 
 
 def steady_rows(comparison: pd.DataFrame, model: str, tyre_model: str) -> pd.DataFrame:
-    """Steady section x wheel rows of one (model, tyre model) with ``speed_mps`` added."""
+    """Steady section x wheel rows of one (model, tyre model) with ``speed_mps`` added; rows
+    of excluded sections (``included`` false: standstill, partial, not covered) never enter."""
+    included = (
+        comparison["included"].astype(bool) if "included" in comparison else comparison["steady"]
+    )
     rows = comparison[
         (comparison["model"] == model)
         & (comparison["tyre_model"] == tyre_model)
         & comparison["steady"].astype(bool)
+        & included.astype(bool)
     ]
     return rows.assign(speed_mps=rows["mean_speed_kmh"].to_numpy() / 3.6).reset_index(drop=True)
 

@@ -414,3 +414,112 @@ def _regime(
     if abs(change) >= settings.trend_min_change_kmh and abs(change) >= 0.5 * spread:
         return "accelerating" if change > 0 else "decelerating"
     return "mixed"
+
+
+#: Columns of :func:`section_inclusion`.
+INCLUSION_COLUMNS: tuple[str, ...] = (
+    "section_id",
+    "road_coverage",
+    "included",
+    "exclusion_reason",
+)
+
+
+def road_coverage(
+    start_m: ArrayLike, end_m: ArrayLike, covered_from_m: float, covered_to_m: float
+) -> NDArray[np.float64]:
+    """Share of each section ``[start_m, end_m]`` that the road profile covers.
+
+    Parameters
+    ----------
+    start_m, end_m : array_like, shape (k,)
+        Section limits on the profile's distance axis, m (the drive's limits moved through
+        the alignment).
+    covered_from_m, covered_to_m : float
+        First and last distance of the profile, m.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Covered length over section length, in [0, 1]; NaN for a section of zero length.
+    """
+    start = np.asarray(start_m, dtype=np.float64)
+    end = np.asarray(end_m, dtype=np.float64)
+    length = end - start
+    overlap = np.clip(np.minimum(end, covered_to_m) - np.maximum(start, covered_from_m), 0.0, None)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(length > 0.0, overlap / length, np.nan)
+    return np.minimum(share, 1.0)
+
+
+def section_inclusion(
+    sections: pd.DataFrame,
+    coverage: ArrayLike | None = None,
+    min_road_coverage: float = 0.999,
+) -> pd.DataFrame:
+    """Which sections enter statistics, figures and metrics, and why the others do not.
+
+    A section is excluded when any of these holds (all reasons are listed, ``"; "``-joined):
+
+    - ``"standstill"``: its regime is standstill (the car stood more than half the time);
+    - ``"zero length"``: it covers no distance;
+    - ``"partial: L m of a fixed-length section"``: the short remainder at the end of a
+      fixed-length drive (``partial`` true);
+    - ``"road profile covers P % of it"``: the profile covers less than
+      ``min_road_coverage`` of its length (a matched simulation and its roughness would
+      come from part of the section).
+
+    Parameters
+    ----------
+    sections : DataFrame
+        The section table of :func:`split_sections` (``section_id``, ``length_m``,
+        ``regime``, ``partial``).
+    coverage : array_like, shape (k,), optional
+        :func:`road_coverage` of each section (default: not checked, NaN in the output).
+    min_road_coverage : float
+        Smallest covered share of a section, in (0, 1].
+
+    Returns
+    -------
+    DataFrame
+        One row per section with :data:`INCLUSION_COLUMNS`; ``exclusion_reason`` is ``""``
+        for an included section.
+    """
+    if not 0.0 < min_road_coverage <= 1.0:
+        raise InputError(
+            _SETTINGS_SOURCE,
+            "report.min_road_coverage",
+            "a share in (0, 1]",
+            repr(min_road_coverage),
+        )
+    count = len(sections)
+    cover = np.full(count, np.nan) if coverage is None else np.asarray(coverage, dtype=np.float64)
+    if cover.shape != (count,):
+        raise ValueError(f"coverage must have shape ({count},), got {cover.shape}")
+    # a table without a column has no section of that kind (e.g. hand-made test tables)
+    regime = sections["regime"] if "regime" in sections else pd.Series([""] * count)
+    lengths = sections["length_m"] if "length_m" in sections else pd.Series([np.inf] * count)
+    partial = sections["partial"] if "partial" in sections else pd.Series([False] * count)
+    reasons: list[str] = []
+    for k in range(count):
+        why = []
+        if regime.iloc[k] == "standstill":
+            why.append("standstill")
+        length = float(lengths.iloc[k])
+        if not length > 0.0:
+            why.append("zero length")
+        elif bool(partial.iloc[k]):
+            why.append(f"partial: {length:.1f} m, shorter than the section length")
+        if length > 0.0 and coverage is not None and not cover[k] >= min_road_coverage:
+            share = 0.0 if math.isnan(cover[k]) else 100.0 * cover[k]
+            why.append(f"road profile covers {share:.1f} % of it")
+        reasons.append("; ".join(why))
+    return pd.DataFrame(
+        {
+            "section_id": sections["section_id"].to_numpy(dtype=np.int64),
+            "road_coverage": cover,
+            "included": np.array([not r for r in reasons], dtype=bool),
+            "exclusion_reason": reasons,
+        },
+        columns=list(INCLUSION_COLUMNS),
+    )

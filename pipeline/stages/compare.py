@@ -18,6 +18,8 @@ from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import distinct_rows, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
+from pipeline.segmentation.sections import road_coverage, section_inclusion
+from pipeline.stages.roughness import profile_distance
 
 
 def durability_settings(settings: ComparisonSettings, source: str) -> DurabilitySettings:
@@ -89,6 +91,22 @@ def simulated_combinations(path: Path) -> Iterator[tuple[tuple[str, str], pd.Dat
         )
 
 
+def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: pd.DataFrame):
+    """:func:`section_inclusion` of the drive's sections, the road coverage measured on the
+    profile's own axis (section limits moved there through the alignment)."""
+    profile_x = read_table(paths.table("profile", drive_id), columns=[schema.DISTANCE])[
+        schema.DISTANCE
+    ].to_numpy(dtype=float)
+    alignment = read_table(paths.table("alignment", drive_id))
+    coverage = road_coverage(
+        profile_distance(sections["start_m"].to_numpy(dtype=float), alignment),
+        profile_distance(sections["end_m"].to_numpy(dtype=float), alignment),
+        float(np.nanmin(profile_x)) if profile_x.size else np.nan,
+        float(np.nanmax(profile_x)) if profile_x.size else np.nan,
+    )
+    return section_inclusion(sections, coverage, config.report.min_road_coverage)
+
+
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``compare`` for one drive."""
     settings = config.comparison
@@ -98,14 +116,16 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     measured_static = (
         measured_static_loads(read_table(quality_path)) if quality_path.is_file() else {}
     )
+    sections = read_table(paths.table("sections", drive_id))
     table = comparison_table(
         read_table(paths.table("smoothed", drive_id), columns=SMOOTHED_COLUMNS),
         simulated_combinations(paths.table("simulated", drive_id)),
-        read_table(paths.table("sections", drive_id)),
+        sections,
         read_table(paths.table("roughness", drive_id)),
         measured_static_N=measured_static,
         simulated_static_N=dict(zip(schema.WHEELS, vehicle.static_wheel_load_N, strict=True)),
         durability=durability,
+        inclusion=inclusion_of(config, paths, drive_id, sections),
     )
     write_table(paths.table("comparison", drive_id), table)
     model, tyre_model = settings.reference_model, settings.reference_tyre_model
