@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from pipeline.report.drive import add_load_spectra, add_statistics, detail_section
 from pipeline.report.html import Page
@@ -83,20 +84,20 @@ def test_load_spectra_section_adds_its_figures():
     page = Page("t")
     added = {}
 
-    def add(name, figure, alt):
-        added[name] = figure
+    def add(name, figure, alt, data=None):
+        added[name] = (figure, data)
         page.raw(f"<p>{name}</p>")
 
     add_load_spectra(page, add, smoothed, simulated, "full_car / point")
-    assert set(added) == {
-        "load_spectra.png",
-        "range_mean_FL_measured.png",
-        "range_mean_FL_simulated.png",
-    }
+    assert set(added) == {"load_spectra.png", "range_mean_FL.png"}
+    panels = [ax.get_title() for ax in added["range_mean_FL.png"][0].axes if ax.get_title()]
+    assert panels == ["Range-mean, FL, measured", "Range-mean, FL, simulated"]
+    assert set(added["range_mean_FL.png"][1]["source"]) == {"measured", "simulated"}
     # without a simulation only the measured spectra are drawn
     added.clear()
     add_load_spectra(page, add, smoothed, simulated.head(0), "none")
-    assert set(added) == {"load_spectra.png", "range_mean_FL_measured.png"}
+    assert set(added) == {"load_spectra.png", "range_mean_FL.png"}
+    assert set(added["range_mean_FL.png"][1]["source"]) == {"measured"}
 
 
 def test_page_needs_no_favicon_request_and_escapes_text():
@@ -152,3 +153,143 @@ def test_alignment_section_warns_without_a_match_and_draws_the_map_with_one():
         assert ("Warning: the alignment" in text) == warned
         assert (added == ["alignment.png"]) == drawn
         assert ("distance map through 2 of 2 windows" in text) == drawn
+
+
+def _drive_tables(wild_N: float = 987_654.0):
+    """A small drive: two steady sections and a standstill remainder whose loads are wild."""
+    from pipeline.analysis.compare import comparison_table
+    from pipeline.report.drive import DriveTables
+
+    rate, n_in, n_out = 100.0, 4000, 400
+    n = n_in + n_out
+    rng = np.random.default_rng(7)
+    time = np.arange(n) / rate
+    speed = np.where(np.arange(n) < n_in, 20.0, 0.0)
+    distance = np.concatenate([np.arange(n_in) * 0.2, np.full(n_out, n_in * 0.2)])
+    signals = pd.DataFrame({"time_s": time, "speed_mps": speed, "distance_m": distance})
+    loads = pd.DataFrame({"time_s": time})
+    sim = pd.DataFrame({"model": "full_car", "tyre_model": "point"}, index=range(n))
+    for k, wheel in enumerate(WHEELS):
+        signals[f"{wheel}_volt_V"] = rng.normal(1, 0.01, n)
+        load = 4000 - 800 * (k >= 2) + rng.normal(0, 300, n)
+        load[n_in:] = wild_N
+        loads[f"{wheel}_load_N"] = load
+        sim[f"{wheel}_load_N"] = load[:n] * 0.95
+        sim[f"{wheel}_airborne"] = False
+    sim.loc[n_in:, [f"{w}_load_N" for w in WHEELS]] = 4000.0
+    smoothed = loads.copy()
+    for wheel in WHEELS:
+        smoothed[f"{wheel}_load_sd_N"] = 15.0
+    sections = pd.DataFrame(
+        {
+            "section_id": [0, 1, 2],
+            "start_m": [0.0, 400.0, 800.0],
+            "end_m": [400.0, 800.0, 800.0],
+            "length_m": [400.0, 400.0, 0.0],
+            "start_s": [0.0, 20.0, 40.0],
+            "end_s": [20.0, 40.0, 44.0],
+            "start_index": [0, 2000, 4000],
+            "end_index": [2000, 4000, 4400],
+            "nominal_speed_kmh": [70.0, 70.0, np.nan],
+            "mean_speed_kmh": [72.0, 72.0, 0.0],
+            "steady_fraction": [1.0, 1.0, np.nan],
+            "steady": [True, True, False],
+            "regime": ["steady", "steady", "standstill"],
+            "partial": [False, False, True],
+        }
+    )
+    x = np.arange(0, 800, 0.1)
+    profile = pd.DataFrame(
+        {"distance_m": x, "left_height_m": 0.001 * np.sin(x), "right_height_m": 0.0}
+    )
+    roughness = pd.DataFrame(
+        [
+            {"section_id": s, "track": t, "start_m": a, "end_m": b, "iri_m_per_km": v}
+            for s, a, b, v in ((0, 0, 400, 2.0), (1, 400, 800, 3.0), (2, 800, 800, 13.9))
+            for t in ("left", "right", "mean")
+        ]
+    ).assign(rms_height_m=0.005, gd_n0_m3=6.4e-5, waviness=2.0, iso8608_class="B")
+    intervals = pd.DataFrame(
+        [
+            {"track": t, "start_m": a, "end_m": a + 100.0, "iri_m_per_km": 2.5}
+            for t in ("left", "right")
+            for a in range(0, 800, 100)
+        ]
+        + [{"track": "left", "start_m": 800.0, "end_m": 800.3, "iri_m_per_km": 77.7}]
+    )
+    comparison = comparison_table(
+        smoothed,
+        sim,
+        sections,
+        roughness,
+        measured_static_N={w: 4000.0 for w in WHEELS},
+        simulated_static_N={w: 3700.0 for w in WHEELS},
+    )
+    quality = pd.DataFrame(
+        {
+            "stage": ["loads", "ingest"],
+            "check": ["static sum minus vehicle weight", "missing voltage"],
+            "column": ["all wheels", "FL_volt_V"],
+            "action": ["measured", "flagged"],
+            "n_affected": [0, 3],
+            "n_total": [0, n],
+            "value": [1200.0, np.nan],
+            "detail": ["N", "empty cells"],
+        }
+    )
+    alignment = pd.DataFrame({"method": ["none"], "offset_m": [0.0], "peak_correlation": [np.nan]})
+    return DriveTables(
+        drive_id="d1",
+        vehicle_id="car",
+        date="2026-12-01",
+        road_name="test road",
+        signals=signals,
+        profile=profile,
+        loads=loads,
+        smoothed=smoothed,
+        sections=sections,
+        alignment=alignment,
+        roughness=roughness,
+        roughness_intervals=intervals,
+        simulated=sim,
+        comparison=comparison,
+        quality=quality,
+        calibrations={},
+        vehicle_weight_N=14000.0,
+    )
+
+
+def test_the_page_shows_nothing_of_an_excluded_section_and_lists_it(monkeypatch):
+    import io
+    import re
+
+    from pipeline.report import figures
+    from pipeline.report.drive import build_drive_report, speed_class_summary
+
+    # the figures' data are checked, not their pixels (rasterising takes seconds)
+    monkeypatch.setattr(figures, "png_bytes", lambda figure, dpi=150: b"\x89PNG")
+    tables = _drive_tables()
+    page, files = build_drive_report(tables, "full_car", "point")
+    # the standstill remainder is listed with its reason ...
+    excluded = page[page.index('id="excluded-sections"') :]
+    assert "standstill; zero length" in excluded[:3000]
+    # ... and no number of it reaches a table, the summary or a figure's data
+    assert "987.7" not in page and "13.9" not in page and "77.7" not in page
+    for name, content in files.items():
+        if name.endswith(".parquet") and name != "data/comparison.parquet":
+            data = pd.read_parquet(io.BytesIO(content)).select_dtypes("number")
+            assert not (data.abs() > 9e5).any().any(), name
+            assert not (data == 77.7).any().any(), name
+    summary = speed_class_summary(tables.comparison, tables.roughness, "full_car", "point")
+    assert list(summary["sections"]) == [2]
+    assert summary["IRI [m/km]"].iloc[0] == pytest.approx(2.5)
+    # the static mismatch (1200 N of 14000 N) is a warning at the top
+    top = page[: page.index('id="contents"')]
+    assert "Static mismatch +8.6 %" in top
+    assert re.search(r"<b>\d+ warnings</b>", top)
+    # every in-page link has its target
+    ids = set(re.findall(r'id="([^"]+)"', page))
+    for target in re.findall(r'href="#([^"]+)"', page):
+        assert target in ids, target
+    for target in re.findall(r'href="(data/[^"]+|[a-z_]+\.png)"', page):
+        assert target in files, target

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
@@ -12,9 +14,25 @@ from pipeline.io.atomic import write_bytes, write_text
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import read_table
+from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import QUALITY_STAGES, Paths
+from pipeline.report import provenance
 from pipeline.report.calibration import write_calibration_page
 from pipeline.report.drive import DriveTables, build_drive_report
+
+#: Links of a drive page to the other pages (relative to reports/drives/<drive>/).
+DRIVE_LINKS = {
+    "fleet page": "../../fleet/index.html",
+    "calibration page": "../../calibration/index.html",
+}
+
+
+def drive_manifests(paths: Paths, drive_id: str) -> list:
+    """The manifests whose recorded hashes a drive page shows (compare: every input of the
+    comparison and its outputs)."""
+    from pipeline.fleet.incremental import manifest_path
+
+    return [manifest_path(paths, "compare", drive_id)]
 
 
 def read_drive_tables(
@@ -43,7 +61,13 @@ def read_drive_tables(
     sds = [schema.load_sd(w) for w in schema.WHEELS]
     # only the columns the report shows: a long drive's tables are large
     columns = {"loads": [schema.TIME, *loads], "smoothed": [schema.TIME, *loads, *sds]}
+    try:
+        weight = float(read_vehicle(paths, meta.vehicle_id).total_weight_N)
+    except Exception:  # the loads stage already checked the file; no weight, no warning
+        weight = float("nan")
     return DriveTables(
+        vehicle_weight_N=weight,
+        links=dict(DRIVE_LINKS),
         drive_id=drive_id,
         vehicle_id=meta.vehicle_id,
         date=meta.date.isoformat(),
@@ -92,10 +116,14 @@ def read_simulated(
 def write_drive_report(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     reference = (config.comparison.reference_model, config.comparison.reference_tyre_model)
     tables = read_drive_tables(paths, drive_id, reference)
-    page, images = build_drive_report(tables, *reference)
+    tables = dataclasses.replace(
+        tables,
+        provenance=provenance.collect(paths.root, paths.params, drive_manifests(paths, drive_id)),
+    )
+    page, files = build_drive_report(tables, *reference, settings=config.report)
     folder = paths.drive_report_dir(drive_id)
-    for name, png in sorted(images.items()):
-        write_bytes(folder / name, png)
+    for name, content in sorted(files.items()):
+        write_bytes(folder / name, content)
     write_text(folder / "index.html", page)
     print(f"report: {folder / 'index.html'}")
 
