@@ -124,6 +124,12 @@ def to_display_units(frame: pd.DataFrame) -> pd.DataFrame:
     10^-6 m^3, ``*_fraction`` -> ``*_pct``: the units people read on the pages."""
     out = frame.copy()
     renames = {}
+    for column in ("nominal_speed_kmh", "section_id"):
+        values = frame[column] if column in frame else None
+        if values is not None and pd.api.types.is_float_dtype(values):
+            finite = values.dropna()
+            if len(finite) and (finite == finite.round()).all():
+                out[column] = values.astype("Int64")
     for column in frame.columns:
         if column.endswith("_N") and pd.api.types.is_numeric_dtype(frame[column]):
             out[column] = frame[column] * 1e-3

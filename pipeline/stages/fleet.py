@@ -1,41 +1,50 @@
 """Stage ``fleet``: the fleet report across all drives in params.yaml.
 
-Lazy polars scans over the per-drive comparison tables; OLS and mixed-model (random
-intercept per vehicle, and per drive) regressions of the measured DLC on IRI and speed.
+Lazy polars scans over the per-drive comparison tables (included sections only); the DLC
+models with the section x wheel rows nested in their drive (OLS clustered by drive, and a
+mixed model), for the measured and the simulated DLC.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from pipeline.analysis.fleet import (
-    dlc_mixed_model,
-    dlc_regression,
-    fleet_summary,
-    scan_comparisons,
-)
+from pipeline.analysis.fleet import fleet_models, fleet_summary, scan_comparisons
 from pipeline.config import PipelineConfig
 from pipeline.io.atomic import write_bytes, write_text
 from pipeline.io.drive import read_drive_meta
 from pipeline.paths import Paths
+from pipeline.report import provenance
 from pipeline.report.fleet import build_fleet_report
+
+#: Links of the fleet page (relative to reports/fleet/).
+FLEET_LINKS = {"calibration page": "../calibration/index.html"}
 
 
 def run(config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = None) -> None:
+    from pipeline.fleet.incremental import manifest_path
+
     drives = list(drive_ids or config.drives)
     vehicles = [read_drive_meta(paths, d).vehicle_id for d in drives]
     scans = scan_comparisons([paths.table("comparison", d) for d in drives], drives, vehicles)
     model = config.comparison.reference_model
     tyre_model = config.comparison.reference_tyre_model
     summary = fleet_summary(scans, model, tyre_model)
-    regression = dlc_regression(scans, model, tyre_model)
-    mixed = {
-        group: dlc_mixed_model(scans, model, tyre_model, group)
-        for group in ("vehicle_id", "drive_id")
-    }
-    page, images = build_fleet_report(summary, regression, model, tyre_model, mixed)
+    models = fleet_models(scans, model, tyre_model)
+    made = provenance.collect(
+        paths.root, paths.params, [manifest_path(paths, "compare", d) for d in drives]
+    )
+    page, files = build_fleet_report(
+        summary,
+        models,
+        model,
+        tyre_model,
+        provenance=made,
+        drive_links={d: f"../drives/{d}/index.html" for d in drives},
+        links=FLEET_LINKS,
+    )
     folder = paths.fleet_report_dir
-    for name, png in sorted(images.items()):
-        write_bytes(folder / name, png)
+    for name, content in sorted(files.items()):
+        write_bytes(folder / name, content)
     write_text(folder / "index.html", page)
     print(f"fleet report: {folder / 'index.html'}")
