@@ -10,6 +10,7 @@ import pandas as pd
 from pipeline import schema
 from pipeline.calibration.select import select_fit
 from pipeline.config import PipelineConfig
+from pipeline.fleet.incremental import file_hash
 from pipeline.io.atomic import write_bytes, write_text
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
@@ -128,12 +129,22 @@ def write_drive_report(config: PipelineConfig, paths: Paths, drive_id: str) -> N
     print(f"report: {folder / 'index.html'}")
 
 
-def write_all_calibrations(paths: Paths) -> None:
+def write_all_calibrations(config: PipelineConfig, paths: Paths) -> None:
     """``reports/calibration/index.html``: every gauge and session fitted."""
-    fits = {
-        path.stem: read_gauge_fits(path) for path in sorted(paths.calibration_dir.glob("*.json"))
+    gauges = sorted(paths.calibration_dir.glob("*.json"))
+    fits = {path.stem: read_gauge_fits(path) for path in gauges}
+    links = {"fleet page": "../fleet/index.html"} | {
+        f"drive {d}": f"../drives/{d}/index.html" for d in config.drives
     }
-    page = write_calibration_page(paths, fits)
+    made = provenance.collect(paths.root, paths.params, [])
+    made = dataclasses.replace(
+        made,
+        inputs={
+            path.resolve().relative_to(paths.root).as_posix(): file_hash(path) for path in gauges
+        },
+        inputs_source="hashed when the page was written",
+    )
+    page = write_calibration_page(paths, fits, config.report, made, links)
     print(f"calibration report: {page}")
 
 
@@ -144,4 +155,4 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
 
 def finish(config: PipelineConfig, paths: Paths) -> None:
     """After all drives: the calibration page of every gauge."""
-    write_all_calibrations(paths)
+    write_all_calibrations(config, paths)
