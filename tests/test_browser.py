@@ -1,4 +1,7 @@
-"""The reports in a real headless browser: each page loads, every figure loads, no console errors.
+"""The reports in a real headless browser: each page loads, every figure loads, no console
+errors; the drive page's summary sits in the first viewport (1400 x 900) without horizontal
+scroll; every ``<a href>`` of every page resolves (in-page anchors to an element, files over
+HTTP). Structure, not pixels.
 
 One module fixture runs the pipeline for one sample drive in a temporary copy of the repository
 (``run --drive``, then ``stage fleet``) and serves ``reports/`` with ``python -m http.server`` on
@@ -151,14 +154,27 @@ class DevTools:
         assert "error" not in reply, reply
         return reply["result"]
 
-    def open(self, url: str) -> tuple[dict, list[str]]:
-        """Load ``url`` in a new tab; return the page's image states and its error messages."""
+    def open(
+        self, url: str, probe: str = "null", viewport: tuple[int, int] = (1400, 900)
+    ) -> tuple[dict, list[str]]:
+        """Load ``url`` in a new tab of ``viewport`` (CSS px); return the page's image states,
+        the value of the JavaScript expression ``probe`` (key ``probe``) and its errors."""
         target = self.send("Target.createTarget", {"url": "about:blank"})["targetId"]
         session = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})[
             "sessionId"
         ]
         for domain in ("Runtime", "Log", "Page", "Network"):
             self.send(f"{domain}.enable", session=session)
+        self.send(
+            "Emulation.setDeviceMetricsOverride",
+            {
+                "width": viewport[0],
+                "height": viewport[1],
+                "deviceScaleFactor": 1,
+                "mobile": False,
+            },
+            session=session,
+        )
         self._events.clear()
         self.send("Page.navigate", {"url": url}, session=session)
         self._pump(
@@ -169,7 +185,8 @@ class DevTools:
             "JSON.stringify({title: document.title,"
             " headings: Array.from(document.querySelectorAll('h2')).map(h => h.textContent),"
             " images: Array.from(document.images).map(i =>"
-            " ({alt: i.alt, complete: i.complete, width: i.naturalWidth}))})"
+            " ({alt: i.alt, complete: i.complete, width: i.naturalWidth})),"
+            f" probe: ({probe})}})"
         )
         value = self.send(
             "Runtime.evaluate", {"expression": expression, "returnByValue": True}, session=session
@@ -223,22 +240,94 @@ def _assert_clean(page: dict, errors: list[str], min_images: int) -> None:
 def test_drive_report_loads_with_every_figure(served, browser):
     base, reports = served
     page, errors = browser.open(f"{base}/drives/{DRIVE}/index.html")
-    _assert_clean(page, errors, min_images=15)
+    _assert_clean(page, errors, min_images=11)
     assert page["title"] == f"Drive report: {DRIVE}"
-    for heading in (
-        "Sections",
-        "Calibration",
-        "Wheel loads: calibrated and smoothed",
-        "Roughness",
-        "Measured vs simulated",
-        "Load spectra",
-        "Statistics",
-        "Data quality",
-    ):
-        assert heading in page["headings"]
+    # the sections in the order an engineer asks
+    order = ["Loads", "Road", "Comparison", "Durability", "Calibration", "Data quality"]
+    found = [h for h in page["headings"] if h in order]
+    assert found == order
     # every figure is embedded and also written beside the page
     pngs = sorted(p.name for p in (reports / "drives" / DRIVE).glob("*.png"))
     assert len(pngs) == len(page["images"])
+
+
+SUMMARY_PROBE = """(() => {
+  const box = e => e ? e.getBoundingClientRect() : null;
+  const summary = document.getElementById('summary');
+  const table = summary && summary.querySelector('table');
+  const warnings = summary && summary.querySelector('.warnings b, .ok');
+  const root = document.documentElement;
+  return {table: box(table), warnings: box(warnings),
+          warningsText: warnings ? warnings.textContent : null,
+          header: table ? Array.from(table.querySelectorAll('th')).map(h => h.textContent) : [],
+          cells: table ? Array.from(table.querySelectorAll('tbody tr')).map(
+            r => Array.from(r.cells).map(c => c.textContent)) : [],
+          scrollWidth: root.scrollWidth, clientWidth: root.clientWidth,
+          innerHeight: window.innerHeight};
+})()"""
+
+
+@pytest.mark.slow
+def test_the_summary_answers_in_the_first_viewport_without_horizontal_scroll(served, browser):
+    base, _ = served
+    page, errors = browser.open(f"{base}/drives/{DRIVE}/index.html", SUMMARY_PROBE)
+    assert not errors, errors
+    probe = page["probe"]
+    assert probe["innerHeight"] == 900
+    assert probe["scrollWidth"] <= probe["clientWidth"], probe
+    table, warnings = probe["table"], probe["warnings"]
+    assert table["bottom"] <= 900 and table["right"] <= 1400, table
+    assert warnings["bottom"] <= 900, warnings
+    assert "warnings" in probe["warningsText"]
+    # what a reader of that screen can state: DLC at 80 km/h measured and simulated, IRI,
+    # lift-off in %
+    header = probe["header"]
+    for column in (
+        "speed class [km/h]",
+        "IRI [m/km]",
+        "DLC measured [-]",
+        "DLC simulated [-]",
+        "lift-off measured [%]",
+        "lift-off simulated [%]",
+    ):
+        assert column in header, header
+    row = next(r for r in probe["cells"] if r[0] == "80")
+    for column in ("DLC measured [-]", "DLC simulated [-]", "IRI [m/km]"):
+        assert 0 < float(row[header.index(column)]) < 30
+
+
+LINKS_PROBE = """Array.from(document.querySelectorAll('a[href]')).map(a => ({
+  raw: a.getAttribute('href'), url: a.href,
+  target: a.getAttribute('href').startsWith('#')
+    ? document.getElementById(a.getAttribute('href').slice(1)) !== null : null}))"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "page_path", [f"drives/{DRIVE}/index.html", "fleet/index.html", "calibration/index.html"]
+)
+def test_every_link_resolves_and_no_page_scrolls_sideways(served, browser, page_path):
+    base, _ = served
+    page, errors = browser.open(f"{base}/{page_path}", LINKS_PROBE)
+    assert not errors, errors
+    links = page["probe"]
+    assert links, "a page without links"
+    for link in links:
+        if link["raw"].startswith("#"):
+            assert link["target"], link
+            continue
+        assert link["url"].startswith(base), link  # nothing leaves the reports
+        address, _, fragment = link["url"].partition("#")
+        with urllib.request.urlopen(address, timeout=10) as reply:
+            assert reply.status == 200, link
+            if fragment:  # a link into another page names an element there
+                assert f'id="{fragment}"' in reply.read().decode("utf-8"), link
+    width, _ = browser.open(
+        f"{base}/{page_path}",
+        "[document.documentElement.scrollWidth, document.documentElement.clientWidth]",
+    )
+    scroll, client = width["probe"]
+    assert scroll <= client, (page_path, scroll, client)
 
 
 @pytest.mark.slow
@@ -255,9 +344,18 @@ def test_the_check_detects_a_broken_figure_and_a_console_error(served, browser):
     (reports / "broken.html").write_text(
         '<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body>'
         '<img src="missing.png" alt="missing"><img src="data:image/png;base64,AAAA" alt="bad">'
+        '<a href="#nowhere">x</a><div style="width:3000px">wide</div>'
         "<script>console.error('boom')</script></body></html>"
     )
-    page, errors = browser.open(f"{base}/broken.html")
+    page, errors = browser.open(f"{base}/broken.html", LINKS_PROBE)
+    assert page["probe"] == [
+        {"raw": "#nowhere", "url": f"{base}/broken.html#nowhere", "target": False}
+    ]
+    wide, _ = browser.open(
+        f"{base}/broken.html",
+        "[document.documentElement.scrollWidth, document.documentElement.clientWidth]",
+    )
+    assert wide["probe"][0] > wide["probe"][1]  # the sideways-scroll check can fail
     assert [i["width"] for i in page["images"]] == [0, 0]
     assert any("boom" in e for e in errors)
     assert any("404" in e for e in errors)
