@@ -246,7 +246,7 @@ def test_drive_report_loads_with_every_figure(served, browser):
     order = ["Loads", "Road", "Comparison", "Durability", "Calibration", "Data quality"]
     found = [h for h in page["headings"] if h in order]
     assert found == order
-    # every figure is embedded and also written beside the page
+    # every figure is a PNG beside the page
     pngs = sorted(p.name for p in (reports / "drives" / DRIVE).glob("*.png"))
     assert len(pngs) == len(page["images"])
 

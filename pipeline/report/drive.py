@@ -1,4 +1,4 @@
-"""The per-drive report: one self-contained HTML page that answers in its first screen.
+"""The per-drive report: one HTML page, its figures beside it, that answers in its first screen.
 
 First screen: drive, vehicle, date, road; per speed class the measured and simulated DLC,
 peak, IRI and lift-off share; the warnings rolled up with links. Then a table of contents and

@@ -1,8 +1,8 @@
 """Self-contained HTML pages in one house style: escaped text, tables, embedded figures.
 
-Every string that comes from inputs goes through :func:`html.escape`. Figures are embedded as
-``data:`` URIs so the page can be sent on its own; the same PNGs are also written beside it,
-with the table each figure draws (Parquet and CSV) under ``data/``.
+Every string that comes from inputs goes through :func:`html.escape`. Figures are PNG files
+beside the page (at 150 dpi a drive's figures are 3 MB; embedded as ``data:`` URIs they made
+the page that large), with the table each figure draws (Parquet and CSV) under ``data/``.
 
 House style, the same on every page:
 
@@ -96,6 +96,12 @@ DISPLAY_NAMES: dict[str, str] = {
     "psd_peak_hz_measured": "PSD peak measured [Hz]",
     "psd_peak_hz_simulated": "PSD peak simulated [Hz]",
     "n_samples": "samples",
+    "std_error": "std error",
+    "ci_low": "95 % low",
+    "ci_high": "95 % high",
+    "p_value": "p",
+    "r_squared": "R² [-]",
+    "t_statistic": "t",
 }
 
 
@@ -239,10 +245,15 @@ def table_html(
     )
 
 
-def image_html(png: bytes, alt: str, file_name: str, data_links: str = "") -> str:
-    data = base64.b64encode(png).decode("ascii")
+def image_html(
+    png: bytes, alt: str, file_name: str, data_links: str = "", embed: bool = False
+) -> str:
+    """A figure: the PNG beside the page (``embed``: inside it as a ``data:`` URI)."""
+    source = (
+        f"data:image/png;base64,{base64.b64encode(png).decode('ascii')}" if embed else file_name
+    )
     return (
-        f'<figure id="{esc(anchor(file_name))}"><img src="data:image/png;base64,{data}" '
+        f'<figure id="{esc(anchor(file_name))}"><img src="{esc(source)}" '
         f'alt="{esc(alt)}"><figcaption>{esc(alt)} (<a href="{esc(file_name)}">'
         f"{esc(file_name)}</a>{data_links})</figcaption></figure>"
     )
