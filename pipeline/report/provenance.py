@@ -51,12 +51,17 @@ def _git(root: Path, *args: str) -> str | None:
 
 
 def generated_at() -> str:
-    """UTC now, or ``SOURCE_DATE_EPOCH`` when set (a reproducible build), ISO 8601."""
+    """The UTC date of today, or of ``SOURCE_DATE_EPOCH`` when set (a reproducible build).
+
+    A date, not a time: the reports are outputs like any other and must be the same bytes
+    when the same inputs are processed again the same day (serially or in parallel, inside
+    ``dvc repro`` or not); the commit, params and input hashes identify the inputs exactly.
+    """
     epoch = os.environ.get("SOURCE_DATE_EPOCH")
     moment = (
         dt.datetime.fromtimestamp(int(epoch), dt.UTC) if epoch and epoch.isdigit() else None
     ) or dt.datetime.now(dt.UTC)
-    return moment.replace(microsecond=0).isoformat().replace("+00:00", " UTC")
+    return moment.date().isoformat() + " (UTC)"
 
 
 def package_versions() -> dict[str, str]:
@@ -106,7 +111,7 @@ def provenance_line(p: Provenance) -> str:
     """One escaped line for the top of a page."""
     dirty = {None: "", True: " (uncommitted changes)", False: ""}[p.git_dirty]
     return (
-        f'<p class="note">Generated {esc(p.generated_at)} from commit '
+        f'<p class="note">Generated on {esc(p.generated_at)} from commit '
         f"{esc(p.git_commit[:12])}{esc(dirty)}, params.yaml {esc(p.params_sha256[:12])}; "
         '<a href="#provenance">provenance</a>.</p>'
     )
@@ -117,7 +122,7 @@ def provenance_html(p: Provenance) -> str:
     dirty = {None: EMPTY, True: "yes: uncommitted changes", False: "no"}[p.git_dirty]
     facts = pd.DataFrame(
         {
-            "item": ["generated at", "git commit", "uncommitted changes", "params.yaml sha256"],
+            "item": ["generated on", "git commit", "uncommitted changes", "params.yaml sha256"],
             "value": [p.generated_at, p.git_commit, dirty, p.params_sha256 or EMPTY],
         }
     )
