@@ -293,3 +293,28 @@ def test_the_page_shows_nothing_of_an_excluded_section_and_lists_it(monkeypatch)
         assert target in ids, target
     for target in re.findall(r'href="(data/[^"]+|[a-z_]+\.png)"', page):
         assert target in files, target
+
+
+def test_an_identified_vehicle_gets_its_own_simulated_dlc_column():
+    from pipeline.report.drive import speed_class_summary
+
+    tables = _drive_tables()
+    nominal = tables.comparison.assign(vehicle="nominal")
+    identified = nominal.assign(
+        vehicle="identified",
+        simulated_dlc_vehicle_static=nominal["simulated_dlc_vehicle_static"] * 0.5,
+    )
+    both = pd.concat([identified, nominal], ignore_index=True)
+    summary = speed_class_summary(both, tables.roughness, "full_car", "point")
+    columns = list(summary.columns)
+    assert columns.index("DLC simulated, nominal [-]") + 1 == columns.index(
+        "DLC simulated, identified [-]"
+    )
+    row = summary.iloc[0]
+    assert row["DLC simulated, identified [-]"] == pytest.approx(
+        0.5 * row["DLC simulated, nominal [-]"]
+    )
+    # the rest of the summary is the nominal vehicle's, as without the column
+    alone = speed_class_summary(nominal, tables.roughness, "full_car", "point")
+    assert row["DLC measured [-]"] == pytest.approx(alone["DLC measured [-]"].iloc[0])
+    assert row["peak simulated [kN]"] == pytest.approx(alone["peak simulated [kN]"].iloc[0])
