@@ -317,8 +317,23 @@ def loads_figure(
         ax.plot(time[detail], smooth[detail], lw=0.9, color=WHEEL_COLOURS[wheel], label="smoothed")
         ax.set_ylabel(f"{wheel} load [kN]")
         ax.legend(loc="upper right", fontsize=7, ncol=2)
+    largest = max(
+        (
+            float(
+                np.nanmax(
+                    np.abs(loads[schema.load(w)].to_numpy() - smoothed[schema.load(w)].to_numpy())[
+                        detail
+                    ]
+                )
+            )
+            for w in schema.WHEELS
+            if detail.any()
+        ),
+        default=float("nan"),
+    )
     axes[0].set_title(
-        f"Wheel loads, calibrated (grey) and Kalman-smoothed, {window_s:g} s from {start_s:.1f} s"
+        f"Wheel loads, calibrated (grey) and Kalman-smoothed, {window_s:g} s from "
+        f"{start_s:.1f} s; they differ by {largest:.0f} N at most here (zoom: smoothing figure)"
     )
     axes[-1].set_xlabel("time [s]")
     return figure
