@@ -160,6 +160,8 @@ stages:
       - processed/simulated
       - processed/sections
       - processed/roughness
+      - processed/profile
+      - processed/alignment
       - raw/drives
       - raw/vehicles
       - processed/quality/loads
@@ -172,6 +174,7 @@ stages:
     params:
       - drives
       - comparison
+      - report
     outs:
       - processed/comparison:
           persist: true
@@ -209,6 +212,8 @@ stages:
       - pipeline/schema.py
     params:
       - drives
+      - comparison
+      - report
     outs:
       - reports/drives:
           persist: true
