@@ -21,10 +21,16 @@ calibration:
   criterion: bic
 
 smoothing:
-  model: local_level
-  spike_window_s: 0.05             # Savitzky-Golay fit length for spike detection
-  spike_threshold: 10.0            # x robust residual sd
+  model: auto                      # by BIC: local_level, local_linear_trend or resonant
+  criterion: bic                   # or aic
+  spike_window_s: 0.05             # one spike per cluster this long; pre-screen fit length
+  spike_threshold: 6.0             # x the model's leave-one-out residual sd
+  prescreen_threshold: 12.0        # gross spikes kept out of the fit (x robust residual sd)
   standstill_speed_mps: 0.3
+  settle_s: 2.0                    # left out of the standstill noise estimate after a stop
+  leave_s: 0.5                     # ... and before pulling away
+  noise_band: [0.7, 0.95]          # moving noise floor: PSD band, fractions of Nyquist
+  fit_max_s: 60.0                  # longest stretch the models are fitted on
 
 segmentation:
   mode: fixed_length

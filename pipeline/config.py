@@ -48,12 +48,26 @@ class IngestSettings:
 
 @dataclass(frozen=True)
 class SmoothingSettings:
-    """Kalman smoothing of wheel loads."""
+    """Kalman smoothing of wheel loads (see :mod:`pipeline.smoothing.channel`)."""
 
-    model: str = "local_level"
+    #: "auto" (chosen per drive and wheel by ``criterion``), "local_level",
+    #: "local_linear_trend" or "resonant" (level + body + wheel-hop resonances).
+    model: str = "auto"
+    criterion: str = "bic"
+    #: Candidates closer than this are one spike; also the pre-screen's fit length, s.
     spike_window_s: float = 0.05
-    spike_threshold: float = 10.0
+    #: Auxiliary-residual threshold (the model's own residual sd).
+    spike_threshold: float = 6.0
+    #: Pre-screen of gross spikes before the fit (robust sd of a local quadratic fit).
+    prescreen_threshold: float = 12.0
     standstill_speed_mps: float = 0.3
+    #: Left out of the standstill noise estimate at the start / end of each stop, s.
+    settle_s: float = 2.0
+    leave_s: float = 0.5
+    #: PSD band of the moving noise estimate, fractions of the Nyquist frequency.
+    noise_band: tuple[float, ...] = (0.7, 0.95)
+    #: Longest stretch the models are fitted on, s.
+    fit_max_s: float = 60.0
 
 
 @dataclass(frozen=True)

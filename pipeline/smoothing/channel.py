@@ -1,0 +1,443 @@
+"""Smoothing policy for one wheel-load channel: noise, model choice, spikes, never worse.
+
+Steps (every number that decides something goes to the quality table, see
+:func:`pipeline.smoothing.drive.smooth_loads`):
+
+1. **Measurement noise** R from the standstill samples with their settling transients left out,
+   cross-checked against the PSD floor of the moving signal (:mod:`pipeline.smoothing.noise`).
+2. **Gross spikes** are pre-screened with a local quadratic fit
+   (:func:`pipeline.smoothing.spikes.residual_spike_mask`) only to keep them out of the fit.
+3. **Models** fitted by maximum likelihood with R fixed, on the longest gap-free moving stretch
+   (at most ``fit_max_s``): the local level and the local linear trend (one process noise
+   each, bounded Brent search) and the level + body + wheel-hop model
+   (:mod:`pipeline.smoothing.resonant`; seven parameters, L-BFGS-B on their logarithms, started
+   from the PSD peaks). The prior of the fit stretch is the steady prior covariance, so its
+   likelihood is exact for that prior and the forward pass is a pure steady-state recursion.
+   Each model's exact log-likelihood over the whole record (gaps included,
+   :func:`pipeline.smoothing.general.kalman_general`) gives its AIC/BIC; the smallest wins.
+4. **Spikes**: with the chosen model, samples whose standardised leave-one-out residual
+   (auxiliary residual) exceeds ``spike_threshold`` are flagged, the largest of each cluster
+   per pass, treated as missing and the smoother rerun, until none is left. The threshold is in
+   units of the model's own residual sd: it follows the channel's noise and dynamics, and a
+   wheel-hop peak the model predicts is no outlier.
+5. **Never worse**: the leave-one-out residuals ``e_k`` of the final pass give, per sample, an
+   unbiased estimate ``e_k^2 - R`` of the error of the model's interpolation; with the
+   smoother's weight ``w_k`` on it the expected error variance of the smoothed load is
+   ``w_k^2 (e_k^2 - R) + (1 - w_k)^2 R``. If its mean is not below R (the raw sample's error),
+   the smoother would make the channel worse and the calibrated loads pass through.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.signal import welch
+
+from pipeline.errors import InputError
+from pipeline.smoothing.estimate import estimate_process_noise
+from pipeline.smoothing.general import GeneralOutput, kalman_general, riccati_fixed_point
+from pipeline.smoothing.noise import NoiseEstimate, estimate_noise
+from pipeline.smoothing.resonant import (
+    PARAMETER_NAMES,
+    LinearModel,
+    ResonantParameters,
+    random_walk_model,
+    resonant_model,
+    stationary_prior,
+)
+from pipeline.smoothing.spikes import MAD_TO_SD, residual_spike_mask
+
+CANDIDATES: tuple[str, ...] = ("local_level", "local_linear_trend", "resonant")
+#: Observed samples left out of every model's log-likelihood (the largest state dimension).
+LIKELIHOOD_SKIP = 5
+_MAX_SPIKE_PASSES = 10
+#: Window of the auxiliary residual's local spread, s.
+LOCAL_SCALE_S = 1.0
+
+
+@dataclass(frozen=True)
+class ChannelSettings:
+    """What :func:`smooth_channel` needs (a subset of the stage's smoothing settings).
+
+    Attributes
+    ----------
+    model : str
+        ``"auto"`` (chosen by ``criterion``) or one of :data:`CANDIDATES`.
+    criterion : str
+        ``"bic"`` or ``"aic"``.
+    spike_threshold : float
+        Auxiliary-residual threshold, model sd.
+    spike_window_s : float
+        Candidates closer than this are one disturbance (one flag per pass); also the
+        pre-screen's fit length.
+    prescreen_threshold : float
+        Pre-screen threshold (robust residual sd of the local quadratic fit).
+    settle_s, leave_s : float
+        Left out at the start and end of each stop for the noise estimate, s.
+    noise_band : (float, float)
+        PSD band of the moving noise estimate, fractions of Nyquist.
+    fit_max_s : float
+        Longest stretch the models are fitted on, s.
+    """
+
+    model: str = "auto"
+    criterion: str = "bic"
+    spike_threshold: float = 6.0
+    spike_window_s: float = 0.05
+    prescreen_threshold: float = 12.0
+    settle_s: float = 2.0
+    leave_s: float = 0.5
+    noise_band: tuple[float, float] = (0.7, 0.95)
+    fit_max_s: float = 60.0
+
+
+@dataclass(frozen=True)
+class FittedModel:
+    """One candidate after its fit: name, parameters, whole-record likelihood and criteria."""
+
+    name: str
+    model: LinearModel
+    parameters: dict[str, float]
+    log_likelihood: float
+    n_likelihood: int
+    aic: float
+    bic: float
+
+
+@dataclass(frozen=True)
+class ChannelResult:
+    """Smoothed channel and everything the quality table reports.
+
+    Attributes
+    ----------
+    smoothed_N, smoothed_sd_N : numpy.ndarray, shape (n,)
+        The output (the calibrated load and its noise sd if passed through).
+    noise : NoiseEstimate
+    fits : list of FittedModel
+        Every candidate fitted, the chosen one first.
+    chosen : str
+    spike_index : numpy.ndarray of int
+        Flagged samples.
+    spike_size_N : numpy.ndarray
+        Their size: the load minus the model's interpolation from the other samples, N.
+    spike_score : numpy.ndarray
+        Their auxiliary residual, model sd.
+    error_ratio : float
+        Expected error variance of the smoothed load over R (step 5); < 1 means it helps.
+    passed_through : bool
+        True if the calibrated loads were passed through (``error_ratio >= 1``).
+    prescreened : numpy.ndarray of bool, shape (n,)
+        Samples kept out of the fit by the pre-screen.
+    """
+
+    smoothed_N: np.ndarray
+    smoothed_sd_N: np.ndarray
+    noise: NoiseEstimate
+    fits: list[FittedModel]
+    chosen: str
+    spike_index: np.ndarray
+    spike_size_N: np.ndarray
+    spike_score: np.ndarray
+    error_ratio: float
+    passed_through: bool
+    prescreened: np.ndarray
+    output: GeneralOutput | None = field(default=None, repr=False)
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    if edges.size == 0:
+        return 0, 0
+    lengths = edges[1::2] - edges[::2]
+    i = int(np.argmax(lengths))
+    return int(edges[2 * i]), int(edges[2 * i + 1])
+
+
+def _peak_frequency(z: np.ndarray, dt: float, low: float, high: float) -> float:
+    fs = 1.0 / dt
+    nperseg = min(z.size, round(10.0 * fs))
+    f, psd = welch(z - np.mean(z), fs=fs, nperseg=nperseg, detrend="linear")
+    band = (f >= low) & (f <= high)
+    if not band.any():
+        return float(np.sqrt(low * high))
+    # PSD times frequency^2 flattens the level's 1/f^2 so that a resonance stands out
+    return float(f[band][np.argmax(psd[band] * f[band] ** 2)])
+
+
+def _steady_log_likelihood(z: np.ndarray, model: LinearModel, r: float) -> float:
+    """Exact log-likelihood of a gap-free stretch under the steady prior ``N([z0, 0..], P)``."""
+    p = riccati_fixed_point(model, r)
+    x0 = np.zeros(model.state_dimension)
+    x0[0] = z[0]
+    out = kalman_general(
+        z, model, r, x0, p, smooth=False, skip=LIKELIHOOD_SKIP, steady_covariance=p
+    )
+    return out.log_likelihood
+
+
+def fit_resonant(
+    z: np.ndarray, sample_interval_s: float, r: float
+) -> tuple[ResonantParameters, float]:
+    """ML parameters of the resonant model on one gap-free stretch (R fixed); (params, loglik).
+
+    Bounds: body 0.4-4 Hz, wheel-hop 4 Hz to min(30 Hz, 0.4 fs), damping ratios 0.02-1.5,
+    oscillator sd and level noise over eight decades around the data's own scale.
+    """
+    dt = sample_interval_s
+    fs = 1.0 / dt
+    hop_high = min(30.0, 0.4 * fs)
+    if hop_high <= 4.5:
+        raise InputError("smoothing", "sample rate", "at least 25 Hz", f"{fs:g} Hz")
+    spread = float(np.std(np.diff(z))) / np.sqrt(2.0) + 1e-9
+    total = float(np.std(z)) + spread
+    block = max(1, round(1.0 / dt))
+    means = np.add.reduceat(z, np.arange(0, z.size, block)) / block
+    level_q = max(float(np.var(np.diff(means[:-1]))) if means.size > 3 else 0.0, r) / 1.0
+    start = ResonantParameters(
+        level_noise_N2_per_s=level_q,
+        body_frequency_Hz=_peak_frequency(z, dt, 0.5, 3.0),
+        body_damping_ratio=0.3,
+        body_sd_N=0.5 * total,
+        hop_frequency_Hz=_peak_frequency(z, dt, 6.0, hop_high),
+        hop_damping_ratio=0.3,
+        hop_sd_N=0.5 * total,
+    )
+    lower = np.array([level_q * 1e-6, 0.4, 0.02, total * 1e-4, 4.0, 0.02, total * 1e-4])
+    upper = np.array([level_q * 1e4, 4.0, 1.5, total * 10.0, hop_high, 1.5, total * 10.0])
+    x_start = np.log(np.clip(start.as_vector(), lower * 1.0001, upper / 1.0001))
+    n_used = max(z.size - LIKELIHOOD_SKIP, 1)
+
+    def objective(theta: np.ndarray) -> float:
+        params = ResonantParameters.from_vector(np.exp(theta))
+        try:
+            value = _steady_log_likelihood(z, resonant_model(params, dt), r)
+        except (np.linalg.LinAlgError, ValueError):
+            return 1e3
+        # per sample, so that the optimiser's tolerances do not depend on the record length
+        return -value / n_used if np.isfinite(value) else 1e3
+
+    found = minimize(
+        objective,
+        x_start,
+        method="L-BFGS-B",
+        bounds=list(zip(np.log(lower), np.log(upper), strict=True)),
+        options={"maxiter": 200, "ftol": 1e-10},
+    )
+    params = ResonantParameters.from_vector(np.exp(found.x))
+    return params, -float(found.fun) * n_used
+
+
+def _fit_stretch(z: np.ndarray, moving: np.ndarray, dt: float, fit_max_s: float) -> slice:
+    start, stop = _longest_run(moving & np.isfinite(z))
+    if stop - start < LIKELIHOOD_SKIP + 50:
+        start, stop = _longest_run(np.isfinite(z))
+    length = min(stop - start, max(round(fit_max_s / dt), 50))
+    middle = (start + stop) // 2
+    first = max(start, middle - length // 2)
+    return slice(first, first + length)
+
+
+def fit_candidates(
+    z: np.ndarray,
+    sample_interval_s: float,
+    r: float,
+    fit_part: slice,
+    names: tuple[str, ...],
+) -> list[FittedModel]:
+    """Fit every model in ``names`` on ``z[fit_part]``, score each on the whole record."""
+    piece = z[fit_part]
+    prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
+    first = float(z[np.isfinite(z)][0])
+    fits = []
+    for name in names:
+        if name == "resonant":
+            params, _ = fit_resonant(piece, sample_interval_s, r)
+            model = resonant_model(params, sample_interval_s)
+            parameters = {key: float(getattr(params, key)) for key in PARAMETER_NAMES}
+        else:
+            estimate = estimate_process_noise(
+                piece, sample_interval_s, model=name, measurement_variance=r
+            )
+            model = random_walk_model(name, sample_interval_s, estimate.process_noise)
+            unit = "N2_per_s" if name == "local_level" else "N2_per_s3"
+            parameters = {f"process_noise_{unit}": estimate.process_noise}
+        x0, p0 = stationary_prior(model, first, prior_sd)
+        out = kalman_general(z, model, r, x0, p0, smooth=False, skip=LIKELIHOOD_SKIP)
+        k = model.n_parameters
+        aic = 2.0 * k - 2.0 * out.log_likelihood
+        bic = k * np.log(out.n_likelihood) - 2.0 * out.log_likelihood
+        fits.append(
+            FittedModel(name, model, parameters, out.log_likelihood, out.n_likelihood, aic, bic)
+        )
+    return fits
+
+
+def detect_spikes(
+    z: np.ndarray,
+    model: LinearModel,
+    r: float,
+    threshold: float,
+    window: int,
+    scale_window: int,
+) -> tuple[GeneralOutput, np.ndarray, np.ndarray, np.ndarray]:
+    """Flag outliers by their auxiliary residual (module docstring, step 4).
+
+    The auxiliary residual is N(0, 1) where the model fits; on a stretch of road rougher than
+    the drive's average (the model is fitted to the whole drive) its spread grows, so it is
+    divided by its own robust spread over ``scale_window`` samples when that exceeds one.
+
+    Returns the smoother output with the flagged samples missing, their indices, sizes (N)
+    and scores (model sd).
+    """
+    work = z.copy()
+    prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
+    first = float(z[np.isfinite(z)][0])
+    x0, p0 = stationary_prior(model, first, prior_sd)
+    index, size, score = [], [], []
+    for _ in range(_MAX_SPIKE_PASSES):
+        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP)
+        residual, variance = out.leave_one_out(work)
+        aux = np.abs(residual) / np.sqrt(variance)
+        aux = aux / local_scale(aux, scale_window)
+        candidate = np.isfinite(aux) & (aux > threshold)
+        if not candidate.any():
+            break
+        near = np.convolve(candidate, np.ones(window), mode="same") > 0
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
+        for begin, end in zip(edges[::2], edges[1::2], strict=True):
+            scores = np.where(candidate[begin:end], aux[begin:end], -1.0)
+            k = begin + int(np.argmax(scores))
+            index.append(k)
+            size.append(float(residual[k]))
+            score.append(float(aux[k]))
+            work[k] = np.nan
+    else:
+        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP)
+    order = np.argsort(index)
+    return (
+        out,
+        np.asarray(index, dtype=int)[order],
+        np.asarray(size)[order],
+        np.asarray(score)[order],
+    )
+
+
+def local_scale(values: np.ndarray, window: int) -> np.ndarray:
+    """``max(1, 1.4826 * rolling median |values|)`` over a centred window (NaN ignored)."""
+    import pandas as pd
+
+    spread = pd.Series(np.abs(values)).rolling(window, center=True, min_periods=1).median()
+    return np.maximum(MAD_TO_SD * spread.to_numpy(), 1.0)
+
+
+def expected_error_ratio(out: GeneralOutput, z: np.ndarray, use: np.ndarray) -> float:
+    """Mean expected error variance of the smoothed load over R (module docstring, step 5)."""
+    r = out.measurement_variance_N2
+    residual, variance = out.leave_one_out(z)
+    ok = use & np.isfinite(residual)
+    if not ok.any():
+        return float("nan")
+    claimed = variance[ok] - r  # the model's error variance of its interpolation
+    weight = r / (r + claimed)  # the smoother's weight on the interpolation
+    error = weight**2 * (residual[ok] ** 2 - r) + (1.0 - weight) ** 2 * r
+    return float(np.mean(error) / r)
+
+
+def smooth_channel(
+    load_N: np.ndarray,
+    sample_interval_s: float,
+    standstill: np.ndarray,
+    missing: np.ndarray,
+    settings: ChannelSettings,
+) -> ChannelResult:
+    """Smooth one wheel-load channel (module docstring).
+
+    Parameters
+    ----------
+    load_N : numpy.ndarray, shape (n,)
+        Calibrated load, N (NaN = missing).
+    sample_interval_s : float
+    standstill : numpy.ndarray of bool, shape (n,)
+        True while the car stands still.
+    missing : numpy.ndarray of bool, shape (n,)
+        Samples already known to be bad (empty, frozen), treated as missing.
+    settings : ChannelSettings
+
+    Raises
+    ------
+    InputError
+        For an unknown model or criterion, or a channel with no usable noise estimate.
+    """
+    if settings.model != "auto" and settings.model not in CANDIDATES:
+        raise InputError(
+            "smoothing", "model", "auto or " + ", ".join(CANDIDATES), repr(settings.model)
+        )
+    if settings.criterion not in ("aic", "bic"):
+        raise InputError("smoothing", "criterion", "aic or bic", repr(settings.criterion))
+    dt = float(sample_interval_s)
+    z = np.where(np.asarray(missing, dtype=bool), np.nan, np.asarray(load_N, dtype=float))
+    if np.count_nonzero(np.isfinite(z)) < 100:
+        raise InputError(
+            "smoothing",
+            "load",
+            "at least 100 finite samples",
+            str(np.count_nonzero(np.isfinite(z))),
+        )
+    window = max(5, 2 * round(settings.spike_window_s / dt / 2) + 1)
+    prescreen = residual_spike_mask(z, window=window, threshold=settings.prescreen_threshold)
+    screened = np.where(prescreen, np.nan, z)
+    noise = estimate_noise(
+        screened,
+        standstill,
+        dt,
+        settle_s=settings.settle_s,
+        leave_s=settings.leave_s,
+        band=settings.noise_band,
+    )
+    if not (np.isfinite(noise.used_sd_N) and noise.used_sd_N > 0):
+        raise InputError(
+            "smoothing",
+            "measurement noise",
+            "a standstill of a few seconds or a moving stretch of a few seconds",
+            "neither",
+        )
+    r = noise.used_sd_N**2
+    names = CANDIDATES if settings.model == "auto" else (settings.model,)
+    fit_part = _fit_stretch(screened, ~np.asarray(standstill, dtype=bool), dt, settings.fit_max_s)
+    fits = fit_candidates(screened, dt, r, fit_part, names)
+    fits.sort(key=lambda fit: getattr(fit, settings.criterion))
+    best = fits[0]
+    scale_window = max(window, round(LOCAL_SCALE_S / dt))
+    out, index, size, score = detect_spikes(
+        z, best.model, r, settings.spike_threshold, window, scale_window
+    )
+    work = z.copy()
+    work[index] = np.nan
+    ratio = expected_error_ratio(out, work, ~np.asarray(standstill, dtype=bool))
+    passed = not (np.isfinite(ratio) and ratio < 1.0)
+    if passed:
+        # the raw samples kept; missing ones and spikes bridged by the smoother
+        keep = np.isfinite(work)
+        smoothed = np.where(keep, work, out.smoothed_load_N)
+        sd = np.where(
+            keep, noise.used_sd_N, np.sqrt(np.maximum(out.smoothed_load_variance_N2, 0.0))
+        )
+    else:
+        smoothed = out.smoothed_load_N
+        sd = np.sqrt(np.maximum(out.smoothed_load_variance_N2, 0.0))
+    return ChannelResult(
+        smoothed_N=smoothed,
+        smoothed_sd_N=sd,
+        noise=noise,
+        fits=fits,
+        chosen=best.name,
+        spike_index=index,
+        spike_size_N=size,
+        spike_score=score,
+        error_ratio=ratio,
+        passed_through=passed,
+        prescreened=prescreen,
+        output=out,
+    )

@@ -1,0 +1,236 @@
+"""Smoothing of one drive's wheel loads and its quality rows (the stage's compute).
+
+Per wheel: empty cells are missing; a channel frozen on one value for a spike window while the
+car moves is a dropout; both are treated as missing. The rest is
+:func:`pipeline.smoothing.channel.smooth_channel`. Every decision goes to the quality table:
+both noise estimates and the one used, every model's likelihood and criterion, the chosen
+model's parameters, each flagged spike with its size, the never-worse ratio, and a
+``warning: ...`` row (action ``flagged``) where the noise estimates disagree by more than a
+factor of two or the loads were passed through unsmoothed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline import schema
+from pipeline.config import SmoothingSettings
+from pipeline.quality import QualityRow, measured_row, quality_row
+from pipeline.smoothing.channel import ChannelResult, ChannelSettings, smooth_channel
+from pipeline.smoothing.spikes import constant_run_mask, missing_mask
+from pipeline.wheel_loads import standstill_mask
+
+STAGE = "smooth"
+#: Noise estimates further apart than this factor get a warning row.
+NOISE_DISAGREEMENT = 2.0
+
+
+def channel_settings(settings: SmoothingSettings) -> ChannelSettings:
+    """The channel-level subset of the stage's settings."""
+    band = tuple(settings.noise_band)
+    if len(band) != 2 or not 0.0 < band[0] < band[1] <= 1.0:
+        from pipeline.errors import InputError
+
+        raise InputError(
+            "params.yaml",
+            "key smoothing.noise_band",
+            "[low, high] with 0 < low < high <= 1",
+            repr(list(band)),
+        )
+    return ChannelSettings(
+        model=settings.model,
+        criterion=settings.criterion,
+        spike_threshold=settings.spike_threshold,
+        spike_window_s=settings.spike_window_s,
+        prescreen_threshold=settings.prescreen_threshold,
+        settle_s=settings.settle_s,
+        leave_s=settings.leave_s,
+        noise_band=(float(band[0]), float(band[1])),
+        fit_max_s=settings.fit_max_s,
+    )
+
+
+def smooth_loads(
+    loads: pd.DataFrame, speed_mps: np.ndarray, settings: SmoothingSettings
+) -> tuple[pd.DataFrame, list[QualityRow], dict[str, ChannelResult]]:
+    """Smoothed loads (same rows and columns as ``loads``), quality rows, per-wheel results.
+
+    Parameters
+    ----------
+    loads : pandas.DataFrame
+        The ``loads`` table (time, distance, per wheel load and load sd, N).
+    speed_mps : numpy.ndarray, shape (n,)
+        Vehicle speed on the same rows, m/s.
+    settings : SmoothingSettings
+    """
+    time = loads[schema.TIME].to_numpy()
+    interval = float(np.median(np.diff(time)))
+    window = max(5, 2 * round(settings.spike_window_s / interval / 2) + 1)
+    standstill = standstill_mask(time, speed_mps, speed_limit_mps=settings.standstill_speed_mps)
+    channel = channel_settings(settings)
+    frame: dict[str, np.ndarray] = {
+        schema.TIME: time,
+        schema.DISTANCE: loads[schema.DISTANCE].to_numpy(),
+    }
+    rows: list[QualityRow] = []
+    results: dict[str, ChannelResult] = {}
+    for wheel in schema.WHEELS:
+        column = schema.load(wheel)
+        load = loads[column].to_numpy(dtype=float)
+        missing = missing_mask(load)
+        # a frozen channel repeats its last value; a moving car's load never does for 50 ms
+        frozen = constant_run_mask(load, min_run=window) & ~missing & ~standstill
+        result = smooth_channel(load, interval, standstill, missing | frozen, channel)
+        results[wheel] = result
+        frame[column] = result.smoothed_N
+        frame[schema.load_sd(wheel)] = result.smoothed_sd_N
+        rows += [
+            quality_row(
+                STAGE,
+                "missing",
+                column,
+                missing,
+                "flagged",
+                "no load (empty cell upstream); bridged by the smoother",
+            ),
+            quality_row(
+                STAGE,
+                "frozen",
+                column,
+                frozen,
+                "flagged",
+                f"constant for at least {window} samples while driving; treated as missing",
+            ),
+        ]
+        rows += channel_rows(result, column, time, channel)
+    return pd.DataFrame(frame, columns=list(loads.columns)), rows, results
+
+
+def channel_rows(
+    result: ChannelResult, column: str, time_s: np.ndarray, settings: ChannelSettings
+) -> list[QualityRow]:
+    """Quality rows of one smoothed channel (module docstring)."""
+    n = time_s.size
+    noise = result.noise
+    rows = [
+        measured_row(
+            STAGE,
+            "noise sd (standstill)",
+            column,
+            noise.standstill_sd_N,
+            f"N; robust spread of the differences over {noise.n_standstill} standstill "
+            f"samples, {settings.settle_s:g} s after each stop and {settings.leave_s:g} s "
+            "before moving off left out",
+        ),
+        measured_row(
+            STAGE,
+            "noise sd (moving)",
+            column,
+            noise.moving_sd_N,
+            f"N; PSD floor over {settings.noise_band[0]:g}-{settings.noise_band[1]:g} of "
+            f"Nyquist, {noise.n_moving} moving samples",
+        ),
+        measured_row(
+            STAGE,
+            "measurement noise sd",
+            column,
+            noise.used_sd_N,
+            f"N; the {noise.source} estimate, used as R",
+        ),
+    ]
+    if np.isfinite(noise.ratio) and noise.ratio > NOISE_DISAGREEMENT:
+        rows.append(
+            QualityRow(
+                STAGE,
+                "warning: noise estimates disagree",
+                column,
+                "flagged",
+                n,
+                n,
+                float(noise.ratio),
+                f"standstill {noise.standstill_sd_N:.3g} N vs moving {noise.moving_sd_N:.3g} N "
+                f"(factor {noise.ratio:.2f} > {NOISE_DISAGREEMENT:g}); the {noise.source} "
+                "estimate is used; the moving one may contain load content near Nyquist",
+            )
+        )
+    criterion = settings.criterion
+    for fit in result.fits:
+        rows.append(
+            measured_row(
+                STAGE,
+                f"model {criterion}",
+                column,
+                getattr(fit, criterion),
+                f"{fit.name}; log-likelihood {fit.log_likelihood:.1f} over {fit.n_likelihood} "
+                f"samples, {fit.model.n_parameters} parameters"
+                + ("; chosen" if fit.name == result.chosen else ""),
+            )
+        )
+    chosen = result.fits[0]
+    for key, value in chosen.parameters.items():
+        rows.append(measured_row(STAGE, f"model parameter {key}", column, value, chosen.name))
+    rows.append(
+        quality_row(
+            STAGE,
+            "prescreened",
+            column,
+            result.prescreened,
+            "flagged",
+            "gross outliers of a local quadratic fit, kept out of the model fit only",
+        )
+    )
+    if result.spike_index.size:
+        for k, size, score in zip(
+            result.spike_index, result.spike_size_N, result.spike_score, strict=True
+        ):
+            rows.append(
+                QualityRow(
+                    STAGE,
+                    "spike",
+                    column,
+                    "flagged",
+                    1,
+                    n,
+                    float(size),
+                    f"N (load minus the model's interpolation); sample {int(k)} at "
+                    f"t = {time_s[k]:.3f} s, {score:.1f} model sd > {settings.spike_threshold:g}; "
+                    "treated as missing",
+                )
+            )
+    else:
+        rows.append(
+            quality_row(
+                STAGE,
+                "spike",
+                column,
+                np.zeros(n, dtype=bool),
+                "flagged",
+                f"no leave-one-out residual beyond {settings.spike_threshold:g} model sd",
+            )
+        )
+    rows.append(
+        measured_row(
+            STAGE,
+            "smoothed error / noise variance",
+            column,
+            result.error_ratio,
+            f"{result.chosen}; expected error variance of the smoothed load over R from the "
+            "leave-one-out residuals (< 1: smoothing helps)",
+        )
+    )
+    if result.passed_through:
+        rows.append(
+            QualityRow(
+                STAGE,
+                "warning: passed through unsmoothed",
+                column,
+                "flagged",
+                n,
+                n,
+                float(result.error_ratio),
+                f"the {result.chosen} model's interpolation is no better than the raw samples "
+                "(ratio >= 1); calibrated loads kept, only missing samples and spikes bridged",
+            )
+        )
+    return rows

@@ -1,0 +1,370 @@
+"""Exact Kalman filter and RTS smoother for any small time-invariant model, steady-state fast.
+
+The covariance recursion of a time-invariant model with scalar R depends only on which
+samples are missing. Every sample is one of:
+
+* *transient* (the start, a missing sample, and the samples after a gap until the prior
+  covariance has re-converged to the Riccati fixed point ``P`` to ``tolerance``, relative):
+  the plain recursion, one sample at a time, in the Joseph form filterpy uses;
+* *steady* (observed, prior covariance at the fixed point): the gain ``K`` is constant and the
+  filtered mean obeys ``x[k|k] = M x[k-1|k-1] + K z[k]`` with ``M = (I - K H) F``; the RTS
+  smoother ``x[k|n] = G x[k+1|n] + (I - G F) x[k|k]`` with constant ``G = P[k|k] F' P^-1``.
+  Both run as first-order complex recursions on the eigenvectors of ``M`` resp. ``G``
+  (``scipy.signal.lfilter``, one call per mode). The smoothed covariance of a steady run
+  converges backwards to the steady smoothed covariance (discrete Lyapunov equation); it is
+  iterated until within ``tolerance``.
+
+A missing sample is never approximated: its prediction and every covariance after it follow the
+exact recursion until convergence. The only approximation is taking a covariance within
+``tolerance`` (1e-11 relative) of the fixed point as the fixed point; the test compares the
+result with filterpy.
+
+The output carries, per sample, what spike detection and the never-worse check need: the
+smoothed load ``H x[k|n]`` and its variance, and the leave-one-out (interpolation) residual
+``z_k - E[z_k | all other samples] = u_k R / D_k`` with the smoothed residual
+``u_k = z_k - H x[k|n]`` and ``D_k = R - H P[k|n] H'`` (de Jong 1989; its standardised form
+``u_k / sqrt(D_k)`` is the auxiliary residual of Harvey & Koopman 1992).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy.signal import lfilter
+
+from pipeline.smoothing.resonant import LinearModel
+
+DEFAULT_TOLERANCE = 1e-11
+#: Modal recursions are used only when the eigenvector matrix is this well conditioned.
+_MAX_CONDITION = 1e8
+
+
+@dataclass(frozen=True)
+class GeneralOutput:
+    """Filter and smoother results of one channel, shape (n,) unless said otherwise.
+
+    Attributes
+    ----------
+    filtered_mean, smoothed_mean : numpy.ndarray, shape (n, d)
+        x[k|k], x[k|n].
+    predicted_load_N, predicted_load_variance_N2 : numpy.ndarray
+        H x[k|k-1] and H P[k|k-1] H'.
+    filtered_load_N, filtered_load_variance_N2 : numpy.ndarray
+    smoothed_load_N, smoothed_load_variance_N2 : numpy.ndarray
+    log_likelihood : float
+        ``-1/2 sum (log(2 pi S_k) + v_k^2 / S_k)`` over the observed samples after the first
+        ``skip``, with ``v_k = z_k - H x[k|k-1]``, ``S_k = H P[k|k-1] H' + R``.
+    n_likelihood : int
+        Samples in the log-likelihood.
+    measurement_variance_N2 : float
+        R.
+    n_transient : int
+        Samples that took the plain recursion (start, gaps and their transients).
+    """
+
+    filtered_mean: np.ndarray
+    smoothed_mean: np.ndarray
+    predicted_load_N: np.ndarray
+    predicted_load_variance_N2: np.ndarray
+    filtered_load_N: np.ndarray
+    filtered_load_variance_N2: np.ndarray
+    smoothed_load_N: np.ndarray
+    smoothed_load_variance_N2: np.ndarray
+    log_likelihood: float
+    n_likelihood: int
+    measurement_variance_N2: float
+    n_transient: int
+
+    def leave_one_out(self, load_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Interpolation residual ``z_k - E[z_k | z_-k]`` and its model variance ``R^2 / D_k``.
+
+        NaN where ``z_k`` is missing.
+        """
+        r = self.measurement_variance_N2
+        z = np.asarray(load_N, dtype=float)
+        d = np.maximum(r - self.smoothed_load_variance_N2, 1e-300)
+        u = z - self.smoothed_load_N
+        return u * r / d, r * r / d
+
+    def auxiliary_residual(self, load_N: np.ndarray) -> np.ndarray:
+        """Standardised smoothed residual ``u_k / sqrt(D_k)`` (N(0, 1) under the model)."""
+        residual, variance = self.leave_one_out(load_N)
+        return residual / np.sqrt(variance)
+
+
+def riccati_fixed_point(model: LinearModel, r: float) -> np.ndarray:
+    """Steady prior covariance P of the filter, by the structure-preserving doubling algorithm.
+
+    ``P = F P F' - F P H' (H P H' + R)^-1 H P F' + Q`` is the control-form DARE with
+    ``A = F'``, ``B = H'``; the doubling iteration (Chu, Fan & Lin 2005)::
+
+        W = I + G_k H_k,  A_k+1 = A_k W^-1 A_k,  G_k+1 = G_k + A_k W^-1 G_k A_k',
+        H_k+1 = H_k + A_k' H_k W^-1 A_k,        A_0 = F', G_0 = H' H / R, H_0 = Q
+
+    converges quadratically to ``H_k -> P`` (a few dozen 5x5 products, far cheaper than the
+    generalised-eigenvalue route of ``scipy.linalg.solve_discrete_are``); two Joseph-form
+    Riccati steps then polish it to the recursion's own fixed point.
+    """
+    f, h, q = model.transition, model.observation, model.process_covariance
+    d = f.shape[0]
+    identity = np.eye(d)
+    a = f.T.copy()
+    g = np.outer(h, h) / r
+    x = q.copy()
+    for _ in range(80):
+        w = identity + g @ x
+        wa = np.linalg.solve(w, a)
+        wg = np.linalg.solve(w, g)
+        new_x = x + a.T @ x @ wa
+        g = g + a @ wg @ a.T
+        a = a @ wa
+        new_x = 0.5 * (new_x + new_x.T)
+        done = np.max(np.abs(new_x - x)) <= 1e-15 * np.max(np.abs(new_x))
+        x = new_x
+        if done:
+            break
+    for _ in range(2):
+        gain = x @ h / (h @ x @ h + r)
+        k_h = identity - np.outer(gain, h)
+        x = f @ (k_h @ x @ k_h.T + r * np.outer(gain, gain)) @ f.T + q
+        x = 0.5 * (x + x.T)
+    return x
+
+
+class _Modes:
+    """y[j] = M y[j-1] + u[j] through the eigenvectors of M (or a loop if ill-conditioned).
+
+    Complex eigenvalues of a real M come in conjugate pairs; only one of each pair is
+    filtered (``x = V_real y_real + 2 Re(V_pair y_pair)``).
+    """
+
+    def __init__(self, matrix: np.ndarray):
+        self.matrix = matrix
+        values, vectors = np.linalg.eig(matrix)
+        self.ok = bool(np.linalg.cond(vectors) < _MAX_CONDITION)
+        if self.ok:
+            inverse = np.linalg.inv(vectors)
+            real = np.flatnonzero(values.imag == 0.0)
+            pair = np.flatnonzero(values.imag > 0.0)
+            if real.size + 2 * pair.size != values.size:
+                raise np.linalg.LinAlgError("eigenvalues of a real matrix not in conjugate pairs")
+            self.real, self.pair = real, pair
+            self.values_real = values[real].real
+            self.values_pair = values[pair]
+            # eigenvectors of real eigenvalues of a real matrix are real
+            self.left_real = inverse[real].real
+            self.left_pair = inverse[pair]
+            self.right_real = vectors[:, real].real
+            self.right_pair = vectors[:, pair]
+
+    def run(self, inputs: np.ndarray) -> np.ndarray:
+        """inputs (m, d) -> y (m, d) with y[-1] = 0."""
+        if not self.ok:
+            out = np.empty_like(inputs)
+            y = np.zeros(inputs.shape[1])
+            for j in range(inputs.shape[0]):
+                y = self.matrix @ y + inputs[j]
+                out[j] = y
+            return out
+        out = np.zeros(inputs.shape)
+        if self.real.size:
+            modal = inputs @ self.left_real.T
+            for i, value in enumerate(self.values_real):
+                modal[:, i] = lfilter([1.0], [1.0, -value], modal[:, i])
+            out += modal @ self.right_real.T
+        if self.pair.size:
+            modal = inputs @ self.left_pair.T
+            for i, value in enumerate(self.values_pair):
+                modal[:, i] = lfilter([1.0], [1.0, -value], modal[:, i])
+            out += 2.0 * (modal @ self.right_pair.T).real
+        return out
+
+
+def kalman_general(
+    load_N: np.ndarray,
+    model: LinearModel,
+    measurement_variance_N2: float,
+    initial_mean: np.ndarray,
+    initial_covariance: np.ndarray,
+    *,
+    smooth: bool = True,
+    skip: int = 5,
+    tolerance: float = DEFAULT_TOLERANCE,
+    steady_covariance: np.ndarray | None = None,
+) -> GeneralOutput:
+    """Kalman filter and RTS smoother of one channel (module docstring).
+
+    Parameters
+    ----------
+    load_N : numpy.ndarray, shape (n,)
+        Measured load, N; NaN = missing.
+    model : LinearModel
+    measurement_variance_N2 : float
+        R > 0, N^2.
+    initial_mean : numpy.ndarray, shape (d,)
+        Prior mean at the first sample (before its measurement).
+    initial_covariance : numpy.ndarray, shape (d, d)
+    smooth : bool
+        False: filter only (the smoothed fields repeat the filtered ones).
+    skip : int
+        Observed samples left out of the log-likelihood at the start (the same for every
+        model, so that likelihoods of models of different dimension compare).
+    tolerance : float
+        Relative distance to the fixed point below which a covariance counts as converged.
+    steady_covariance : numpy.ndarray, shape (d, d), optional
+        The Riccati fixed point if already known (:func:`riccati_fixed_point`).
+
+    Returns
+    -------
+    GeneralOutput
+    """
+    z = np.asarray(load_N, dtype=float)
+    n, d = z.size, model.state_dimension
+    f, h, q, r = (
+        model.transition,
+        model.observation,
+        model.process_covariance,
+        float(measurement_variance_N2),
+    )
+    identity = np.eye(d)
+    p_ss = riccati_fixed_point(model, r) if steady_covariance is None else steady_covariance
+    k_ss = p_ss @ h / (h @ p_ss @ h + r)
+    a_ss = identity - np.outer(k_ss, h)
+    pf_ss = a_ss @ p_ss @ a_ss.T + r * np.outer(k_ss, k_ss)
+    limit = tolerance * np.sqrt(np.outer(np.diag(p_ss), np.diag(p_ss)))
+    forward_modes = _Modes(a_ss @ f)
+    hf = h @ f
+
+    observed = np.isfinite(z)
+    # end of the observed run starting at k (exclusive)
+    next_missing = np.full(n + 1, n)
+    missing_index = np.flatnonzero(~observed)
+    if missing_index.size:
+        marks = np.full(n + 1, n)
+        marks[missing_index] = missing_index
+        next_missing = np.minimum.accumulate(marks[::-1])[::-1]
+
+    xf = np.empty((n, d))
+    pred_load = np.empty(n)
+    pred_var = np.empty(n)
+    filt_var = np.empty(n)
+    steady = np.zeros(n, dtype=bool)
+    store: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    x = np.asarray(initial_mean, dtype=float).copy()
+    p = np.asarray(initial_covariance, dtype=float).copy()
+    in_steady = False
+    k = 0
+    while k < n:
+        if in_steady and observed[k]:
+            e = int(next_missing[k])
+            inputs = np.outer(z[k:e], k_ss)
+            inputs[0] += a_ss @ x
+            xf[k:e] = forward_modes.run(inputs)
+            pred_load[k] = h @ x
+            pred_load[k + 1 : e] = xf[k : e - 1] @ hf
+            pred_var[k:e] = h @ p_ss @ h
+            filt_var[k:e] = h @ pf_ss @ h
+            steady[k:e] = True
+            x = f @ xf[e - 1]
+            p = p_ss
+            k = e
+            if k < n:  # a missing sample follows
+                in_steady = True
+            continue
+        pp = p
+        pred_load[k] = h @ x
+        pred_var[k] = h @ p @ h
+        if observed[k]:
+            ph = p @ h
+            gain = ph / (h @ ph + r)
+            x = x + gain * (z[k] - h @ x)
+            a = identity - np.outer(gain, h)
+            p = a @ p @ a.T + r * np.outer(gain, gain)
+        store[k] = (pp, p)
+        xf[k] = x
+        filt_var[k] = h @ p @ h
+        x = f @ x
+        p = f @ p @ f.T + q
+        in_steady = bool(np.all(np.abs(p - p_ss) <= limit))
+        k += 1
+
+    used = np.flatnonzero(observed)[skip:]
+    s = pred_var[used] + r
+    v = z[used] - pred_load[used]
+    loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
+
+    if smooth and n > 1:
+        xs, smooth_var = _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity)
+    else:
+        xs, smooth_var = xf.copy(), filt_var.copy()
+    return GeneralOutput(
+        filtered_mean=xf,
+        smoothed_mean=xs,
+        predicted_load_N=pred_load,
+        predicted_load_variance_N2=pred_var,
+        filtered_load_N=xf @ h,
+        filtered_load_variance_N2=filt_var,
+        smoothed_load_N=xs @ h,
+        smoothed_load_variance_N2=smooth_var,
+        log_likelihood=loglik,
+        n_likelihood=int(used.size),
+        measurement_variance_N2=r,
+        n_transient=len(store),
+    )
+
+
+def _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity):
+    """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,)."""
+    f, h = model.transition, model.observation
+    n = z.size
+    g_ss = pf_ss @ f.T @ np.linalg.inv(p_ss)
+    rhs = pf_ss - g_ss @ p_ss @ g_ss.T
+    ps_ss = scipy.linalg.solve_discrete_lyapunov(g_ss, rhs)
+    for _ in range(50):  # polish to the fixed point of the recursion used below
+        new = pf_ss + g_ss @ (ps_ss - p_ss) @ g_ss.T
+        if np.array_equal(new, ps_ss):
+            break
+        ps_ss = 0.5 * (new + new.T)
+    limit = tolerance * np.sqrt(np.outer(np.diag(ps_ss), np.diag(ps_ss)))
+    backward_modes = _Modes(g_ss)
+    i_gf = identity - g_ss @ f
+    # start index of the steady run containing k
+    run_start = np.arange(n)
+    starts = np.flatnonzero(steady & ~np.concatenate([[False], steady[:-1]]))
+    if starts.size:
+        marks = np.where(steady, -1, np.arange(n))
+        marks[starts] = starts
+        run_start = np.maximum.accumulate(marks)
+
+    xs = np.empty_like(xf)
+    var = np.empty(n)
+    xs[n - 1] = xf[n - 1]
+    ps = store[n - 1][1] if (n - 1) in store else pf_ss
+    var[n - 1] = h @ ps @ h
+    k = n - 2
+    while k >= 0:
+        if steady[k]:
+            a = int(run_start[k])
+            inputs = xf[a : k + 1][::-1] @ i_gf.T
+            inputs[0] += g_ss @ xs[k + 1]
+            xs[a : k + 1] = backward_modes.run(inputs)[::-1]
+            diff = ps - ps_ss
+            j = k
+            var[a : k + 1] = h @ ps_ss @ h
+            while j >= a and np.any(np.abs(diff) > limit):
+                diff = g_ss @ diff @ g_ss.T
+                var[j] = h @ (ps_ss + diff) @ h
+                j -= 1
+            ps = ps_ss + diff
+            k = a - 1
+            continue
+        pf_k = store[k][1]
+        pp_next = store[k + 1][0] if (k + 1) in store else p_ss
+        g = pf_k @ f.T @ np.linalg.inv(pp_next)
+        xs[k] = xf[k] + g @ (xs[k + 1] - f @ xf[k])
+        ps = pf_k + g @ (ps - pp_next) @ g.T
+        var[k] = h @ ps @ h
+        k -= 1
+    return xs, var
