@@ -144,7 +144,10 @@ def make_drive(
         base = volts.copy()
         volts += rng.normal(0.0, noise_V, n)
         count = max(1, int(time[-1] / spike_every_s))
-        candidates = moving[(moving > 10) & (moving < n - 10)]
+        away = (
+            (moving > 10) & (moving < n - 10) & ((moving < gap.start - 5) | (moving > gap.stop + 5))
+        )
+        candidates = moving[away]
         index = np.sort(rng.choice(candidates, size=count, replace=False))
         volts[index] += spike_V * rng.choice([-1.0, 1.0], size=count)
         spikes[wheel] = index
@@ -172,3 +175,89 @@ def make_drive(
         noise_sd_N=noise_V / slope,
         length_km=length / 1000.0,
     )
+
+
+def wiener_noise_removed(truth_N: np.ndarray, noise_sd_N: float, moving: np.ndarray) -> float:
+    """Fraction of the noise RMS the optimal (non-causal Wiener) smoother that knows the true
+    load spectrum could remove: ``1 - sqrt(int S_s S_n / (S_s + S_n) / int S_n)``.
+
+    The load spectrum is the Welch PSD over the longest moving stretch; this bounds what any
+    smoother can do on loads whose content reaches up to the Nyquist frequency.
+    """
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(np.int8), [0]])))
+    lengths = edges[1::2] - edges[::2]
+    i = int(np.argmax(lengths))
+    part = truth_N[edges[2 * i] : edges[2 * i + 1]]
+    _, psd = signal.welch(part, fs=FS, nperseg=min(1024, part.size), detrend="linear")
+    noise_psd = 2.0 * noise_sd_N**2 / FS
+    error = np.sum(psd * noise_psd / (psd + noise_psd)) / (noise_psd * psd.size)
+    return float(1.0 - np.sqrt(error))
+
+
+def section_dlc(load_N: np.ndarray, distance_m: np.ndarray, length_m: float = 500.0) -> np.ndarray:
+    """DLC = std / mean of the load per fixed-length distance section (finite samples)."""
+    ids = np.floor(distance_m / length_m).astype(int)
+    out = []
+    for k in np.unique(ids):
+        values = load_N[(ids == k) & np.isfinite(load_N)]
+        if values.size > 200:
+            out.append(values.std() / values.mean())
+    return np.array(out)
+
+
+def drive_metrics(drive: Drive, smoothed: pd.DataFrame, results: dict) -> dict:
+    """Per wheel: RMS errors, noise removed, Wiener bound, DLC change, spikes, noise error."""
+    rows = {}
+    moving = drive.speed_mps > 1.0
+    for k, wheel in enumerate(WHEELS):
+        column = f"{wheel}_load_N"
+        raw = drive.loads[column].to_numpy()
+        clean = drive.clean[column].to_numpy()
+        out = smoothed[column].to_numpy()
+        truth = drive.truth_N[:, k]
+        ok = np.isfinite(raw)
+        ok[drive.spikes[wheel]] = False
+
+        def rms(x, ok=ok):
+            return float(np.sqrt(np.mean(x[ok] ** 2)))
+
+        dlc_clean = section_dlc(clean, drive.loads["distance_m"].to_numpy())
+        dlc_out = section_dlc(out, drive.loads["distance_m"].to_numpy())
+        result = results[wheel]
+        flagged = set(result.spike_index.tolist())
+        injected = set(drive.spikes[wheel].tolist())
+        big = injected if drive.spike_V >= 20 * drive.noise_V else set()
+        rows[wheel] = {
+            "rms_calibrated_N": rms(raw - truth),
+            "rms_smoothed_N": rms(out - truth),
+            "noise_removed": 1.0 - rms(out - clean) / rms(raw - clean),
+            "wiener_removed": wiener_noise_removed(truth, drive.noise_sd_N[k], moving),
+            "dlc_change": float(np.max(np.abs(dlc_out / dlc_clean - 1.0))),
+            "spikes_caught": len(big & flagged),
+            "spikes_big": len(big),
+            "spikes_false": len(flagged - injected),
+            "noise_error": result.noise.used_sd_N / drive.noise_sd_N[k] - 1.0,
+            "model": result.chosen,
+            "passed_through": result.passed_through,
+        }
+    return rows
+
+
+def test_generator_physics():
+    """The generator's own facts: resonances where the parameters put them, load transfer."""
+    for ms, mu, ks, cs, kt in (
+        (400.0, 45.0, 25e3, 1800.0, 220e3),
+        (330.0, 40.0, 22e3, 1500.0, 200e3),
+    ):
+        poles = np.linalg.eigvals(_quarter_car(ms, mu, ks, cs, kt).A)
+        freqs = np.sort(np.unique(np.round(np.abs(poles.imag) / (2 * np.pi), 6)))
+        assert 0.9 < freqs[0] < 1.6 and 10.0 < freqs[-1] < 14.0
+    drive = make_drive(seed=11, noise_V=0.002, spike_V=0.6, cruise_s=10.0)
+    braking = np.gradient(drive.speed_mps) < -0.02
+    front = drive.truth_N[:, 0] - 3900.0
+    rear = drive.truth_N[:, 2] - 3300.0
+    assert front[braking].mean() > 200.0 and rear[braking].mean() < -200.0
+    # the clean drive differs from the noisy one only by noise and spikes
+    diff = drive.loads["FL_load_N"] - drive.clean["FL_load_N"]
+    diff[drive.spikes["FL"]] = 0.0
+    assert abs(np.nanstd(diff) / drive.noise_sd_N[0] - 1.0) < 0.05

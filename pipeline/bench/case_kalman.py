@@ -6,6 +6,12 @@ prior and data; the work timed is the filter plus the smoother (no likelihood se
 including what :func:`pipeline.smoothing.estimate.smooth` takes from it: smoothed and filtered
 means, their load variances and the log-likelihood (our covariances are stored per segment; the
 full (n, d, d) arrays are built only on request and are not timed).
+
+The second part times the smoothing model the stage chooses on most drives: the level + body +
+wheel-hop model (five states, :mod:`pipeline.smoothing.resonant`) through the general exact
+engine (:func:`pipeline.smoothing.general.kalman_general`) on a 200 Hz channel with gaps, as
+cost per sample (us/sample, filter + smoother + likelihood), against filterpy with the same
+F/H/Q/R on the first ``reference_samples`` samples (the same data).
 """
 
 from __future__ import annotations
@@ -14,8 +20,10 @@ import numpy as np
 
 from pipeline.bench.timing import median_time
 from pipeline.smoothing.fast import kalman_fast
+from pipeline.smoothing.general import kalman_general
 from pipeline.smoothing.models import default_initial_state, make_model
 from pipeline.smoothing.reference import kalman_reference
+from pipeline.smoothing.resonant import ResonantParameters, resonant_model, stationary_prior
 
 TARGET_RATIO = 1000.0
 TARGET_RELATIVE_DIFF = 1e-9
@@ -30,6 +38,49 @@ def _channel(n: int, seed: int = 1) -> np.ndarray:
         z[start : start + min(length, n // 20)] = np.nan
     z[-10:] = np.nan
     return z
+
+
+def _resonant_channel(n: int, dt: float, seed: int = 2) -> np.ndarray:
+    """Level random walk + a 1.3 Hz and a 12 Hz resonance (AR(2) through lfilter) + noise."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    z = 4000.0 + np.cumsum(rng.normal(0.0, np.sqrt(2e4 * dt), n))
+    for f_hz, zeta, sd in ((1.3, 0.3, 150.0), (12.0, 0.25, 200.0)):
+        pole = np.exp((-zeta + 1j * np.sqrt(1 - zeta**2)) * 2 * np.pi * f_hz * dt)
+        a = [1.0, -2.0 * pole.real, abs(pole) ** 2]
+        part = lfilter([1.0], a, rng.normal(size=n))
+        z += sd * part / part.std()
+    z += rng.normal(0.0, 3.0, n)
+    for fraction, length in [(0.0, 3), (0.3, 1), (0.5, 60), (0.7, 1), (0.9, 1)]:
+        start = int(fraction * n)
+        z[start : start + length] = np.nan
+    return z
+
+
+def run_resonant(repeats: int = 3, quick: bool = False) -> dict:
+    """Cost per sample of the resonant model, and its agreement with filterpy."""
+    n = 5_000 if quick else 200_000
+    reference_samples = 5_000
+    dt, r = 0.005, 9.0
+    model = resonant_model(ResonantParameters(2e4, 1.3, 0.3, 150.0, 12.0, 0.25, 200.0), dt)
+    z = _resonant_channel(n, dt)
+    x0, p0 = stationary_prior(model, float(np.nanmean(z[:20])), 100.0)
+    ours_s, ours = median_time(lambda: kalman_general(z, model, r, x0, p0), repeats)
+    head = z[:reference_samples]
+    baseline_s, ref = median_time(lambda: kalman_reference(head, model, r, x0, p0), 1)
+    short = kalman_general(head, model, r, x0, p0)
+    diff = float(np.max(np.abs(short.smoothed_mean - ref.smoothed_mean)))
+    signal_range = float(np.nanmax(head) - np.nanmin(head))
+    return {
+        "resonant_n_samples": n,
+        "resonant_n_transient": ours.n_transient,
+        "resonant_ours_s": ours_s,
+        "resonant_us_per_sample": 1e6 * ours_s / n,
+        "resonant_baseline_us_per_sample": 1e6 * baseline_s / reference_samples,
+        "resonant_ratio": (baseline_s / reference_samples) / (ours_s / n),
+        "resonant_relative_diff": diff / signal_range,
+    }
 
 
 def run(repeats: int = 3, quick: bool = False) -> dict:
@@ -75,6 +126,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
         "signal_range": signal_range,
         "relative_diff": max_abs_diff / signal_range,
         "target_relative_diff": TARGET_RELATIVE_DIFF,
+        **run_resonant(repeats=repeats, quick=quick),
     }
 
 

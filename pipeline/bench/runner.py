@@ -61,6 +61,7 @@ class Target:
 
 TARGETS: tuple[Target, ...] = (
     Target("kalman", "ratio", ">=", 1000.0, "Kalman smoother vs filterpy batch_filter + RTS"),
+    Target("kalman", "resonant_us_per_sample", "<=", 20.0, "resonant-model smoother, us/sample"),
     Target("vehicle", "ratio", ">=", 500.0, "7-DOF full car vs solve_ivp RK45 (rtol 1e-6)"),
     Target("iri", "ratio", ">=", 20.0, "IRI vs a plain Python loop of the same algorithm"),
     Target("end_to_end", "scaling_exponent", "<=", 1.1, "run --drive time ~ length^k"),

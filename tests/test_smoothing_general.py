@@ -1,0 +1,137 @@
+"""The resonant model and the general exact Kalman/RTS engine against independent references.
+
+References: filterpy's KalmanFilter + RTS smoother with the same F/H/Q/R, scipy's
+``solve_discrete_are``, quadrature of the continuous noise integral, brute-force deletion of a
+sample for the leave-one-out residual, and statsmodels' likelihood.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.integrate import quad_vec
+
+from pipeline.errors import InputError
+from pipeline.smoothing.general import kalman_general, riccati_fixed_point
+from pipeline.smoothing.reference import kalman_reference
+from pipeline.smoothing.resonant import (
+    ResonantParameters,
+    random_walk_model,
+    resonant_model,
+    stationary_prior,
+)
+
+DT_S = 0.005
+PARAMS = ResonantParameters(2e4, 1.3, 0.3, 150.0, 12.0, 0.25, 200.0)
+R_N2 = 9.0
+
+
+def _simulate(model, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    d = model.state_dimension
+    chol = np.linalg.cholesky(model.process_covariance + 1e-9 * np.eye(d))
+    x = np.zeros(d)
+    x[0] = 4000.0
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = model.observation @ x
+        x = model.transition @ x + chol @ rng.normal(size=d)
+    return out + rng.normal(0.0, np.sqrt(R_N2), n)
+
+
+def test_discretisation_matches_quadrature_of_the_continuous_model():
+    model = resonant_model(PARAMS, DT_S)
+    a = scipy.linalg.logm(model.transition).real / DT_S
+    omega_h = 2 * np.pi * PARAMS.hop_frequency_Hz
+    assert a[4, 3] == pytest.approx(-(omega_h**2), rel=1e-8)
+    assert a[4, 4] == pytest.approx(-2 * PARAMS.hop_damping_ratio * omega_h, rel=1e-8)
+    w = np.zeros((5, 5))
+    w[0, 0] = PARAMS.level_noise_N2_per_s
+    for i, (f_hz, zeta, sd) in ((2, (1.3, 0.3, 150.0)), (4, (12.0, 0.25, 200.0))):
+        w[i, i] = 4 * zeta * (2 * np.pi * f_hz) ** 3 * sd**2
+    q, _ = quad_vec(lambda s: scipy.linalg.expm(a * s) @ w @ scipy.linalg.expm(a * s).T, 0.0, DT_S)
+    np.testing.assert_allclose(model.process_covariance, q, rtol=1e-8, atol=1e-10 * q.max())
+    # the oscillators' stationary sd is the parameter (discrete Lyapunov of F, Q)
+    _, p0 = stationary_prior(model, 4000.0, 10.0)
+    assert np.sqrt(p0[1, 1]) == pytest.approx(150.0, rel=1e-9)
+    assert np.sqrt(p0[3, 3]) == pytest.approx(200.0, rel=1e-9)
+
+
+def test_riccati_fixed_point_matches_scipy():
+    model = resonant_model(PARAMS, DT_S)
+    ours = riccati_fixed_point(model, R_N2)
+    d = model.state_dimension
+    ref = scipy.linalg.solve_discrete_are(
+        model.transition.T, model.observation.reshape(d, 1), model.process_covariance, [[R_N2]]
+    )
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("name", ["resonant", "local_level", "local_linear_trend"])
+def test_general_engine_equals_filterpy_with_gaps(name: str):
+    if name == "resonant":
+        model = resonant_model(PARAMS, DT_S)
+    else:
+        model = random_walk_model(name, DT_S, 2e4 if name == "local_level" else 5e6)
+    n = 5000
+    z = _simulate(model, n, seed=3)
+    for start, stop in [(0, 4), (100, 101), (1500, 1560), (3000, 3001), (4990, n)]:
+        z[start:stop] = np.nan
+    x0, p0 = stationary_prior(model, float(np.nanmean(z[:20])), 100.0)
+    ours = kalman_general(z, model, R_N2, x0, p0, skip=0)
+    ref = kalman_reference(z, model, R_N2, x0, p0)
+    tol = 1e-9 * (np.nanmax(z) - np.nanmin(z))
+    np.testing.assert_allclose(ours.smoothed_mean, ref.smoothed_mean, rtol=0, atol=tol)
+    np.testing.assert_allclose(ours.filtered_mean, ref.filtered_mean, rtol=0, atol=tol)
+    h = model.observation
+    ref_sd = np.sqrt(np.einsum("i,kij,j->k", h, ref.smoothed_covariance, h))
+    np.testing.assert_allclose(np.sqrt(ours.smoothed_load_variance_N2), ref_sd, atol=tol)
+    ref_pred = ref.predicted_mean @ h
+    ref_s = np.einsum("i,kij,j->k", h, ref.predicted_covariance, h) + R_N2
+    observed = np.isfinite(z)
+    v = z[observed] - ref_pred[observed]
+    loglik = -0.5 * np.sum(np.log(2 * np.pi * ref_s[observed]) + v**2 / ref_s[observed])
+    assert ours.log_likelihood == pytest.approx(loglik, rel=1e-10)
+    # both paths are covered: the plain recursion after the start and every gap, the steady
+    # modal recursions elsewhere
+    assert 0 < ours.n_transient < n - 1000
+    # and the gap is not bridged blindly: the smoothed sd peaks inside it
+    assert np.argmax(np.sqrt(ours.smoothed_load_variance_N2[1400:1700])) in range(100, 160)
+
+
+def test_leave_one_out_residual_equals_deleting_the_sample():
+    model = resonant_model(PARAMS, DT_S)
+    z = _simulate(model, 3000, seed=5)
+    x0, p0 = stationary_prior(model, float(z[0]), 100.0)
+    out = kalman_general(z, model, R_N2, x0, p0)
+    residual, variance = out.leave_one_out(z)
+    for k in (7, 1200, 2999):
+        deleted = z.copy()
+        deleted[k] = np.nan
+        other = kalman_general(deleted, model, R_N2, x0, p0)
+        assert z[k] - residual[k] == pytest.approx(other.smoothed_load_N[k], abs=1e-7)
+        assert variance[k] == pytest.approx(other.smoothed_load_variance_N2[k] + R_N2, rel=1e-7)
+
+
+def test_likelihood_matches_statsmodels():
+    sm = pytest.importorskip("statsmodels.tsa.statespace.mlemodel")
+    model = resonant_model(PARAMS, DT_S)
+    z = _simulate(model, 2000, seed=9)
+    z[500:520] = np.nan
+    x0, p0 = stationary_prior(model, 4000.0, 50.0)
+    ours = kalman_general(z, model, R_N2, x0, p0, skip=0)
+    ss = sm.MLEModel(z, k_states=5)
+    ss.ssm["design"] = model.observation.reshape(1, 5)
+    ss.ssm["transition"] = model.transition
+    ss.ssm["selection"] = np.eye(5)
+    ss.ssm["state_cov"] = model.process_covariance
+    ss.ssm["obs_cov"] = [[R_N2]]
+    ss.ssm.initialize_known(x0, p0)
+    assert ours.log_likelihood == pytest.approx(ss.loglike([]), rel=1e-9)
+
+
+def test_resonance_above_nyquist_is_refused():
+    bad = ResonantParameters(2e4, 1.3, 0.3, 150.0, 120.0, 0.25, 200.0)
+    with pytest.raises(InputError):
+        resonant_model(bad, DT_S)
