@@ -30,7 +30,7 @@ smoothing:
   settle_s: 2.0                    # left out of the standstill noise estimate after a stop
   leave_s: 0.5                     # ... and before pulling away
   noise_band: [0.7, 0.95]          # moving noise floor: PSD band, fractions of Nyquist
-  fit_max_s: 60.0                  # longest stretch the models are fitted on
+  fit_max_s: 120.0                 # moving time the models are fitted on (8 stretches)
 
 segmentation:
   mode: fixed_length

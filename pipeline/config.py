@@ -66,8 +66,8 @@ class SmoothingSettings:
     leave_s: float = 0.5
     #: PSD band of the moving noise estimate, fractions of the Nyquist frequency.
     noise_band: tuple[float, ...] = (0.7, 0.95)
-    #: Longest stretch the models are fitted on, s.
-    fit_max_s: float = 60.0
+    #: Moving time the models are fitted on (eight stretches over the drive), s.
+    fit_max_s: float = 120.0
 
 
 @dataclass(frozen=True)

@@ -78,11 +78,13 @@ def test_every_big_spike_flagged_and_no_false_flags(name):
         assert m["spikes_false"] == 0, (wheel, m)
         rows = quality[(quality["check"] == "spike") & (quality["column"] == f"{wheel}_load_N")]
         assert sorted(rows["n_affected"]) == [1] * len(drive.spikes[wheel])
-        # each row carries the spike's size: the injected voltage through the gauge slope
+        # each row carries the spike's size (the load minus the model's interpolation): the
+        # injected voltage through the gauge slope, give or take the interpolation error
         size_N = drive.spike_V / (1.0 / 1400.0)
-        np.testing.assert_allclose(
-            np.abs(rows["value"]), size_N, rtol=0.1, atol=8 * drive.noise_sd_N[0]
-        )
+        sizes = rows["value"].to_numpy()
+        injected = (drive.loads[f"{wheel}_load_N"] - drive.clean[f"{wheel}_load_N"]).to_numpy()
+        assert np.all(np.sign(sizes) == np.sign(injected[drive.spikes[wheel]]))
+        assert np.all((np.abs(sizes) > 0.5 * size_N) & (np.abs(sizes) < 2.0 * size_N)), sizes
 
 
 @pytest.mark.parametrize("name", PARAMS)

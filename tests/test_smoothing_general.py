@@ -13,7 +13,11 @@ import scipy.linalg
 from scipy.integrate import quad_vec
 
 from pipeline.errors import InputError
-from pipeline.smoothing.general import kalman_general, riccati_fixed_point
+from pipeline.smoothing.general import (
+    kalman_general,
+    riccati_fixed_point,
+    steady_log_likelihood,
+)
 from pipeline.smoothing.reference import kalman_reference
 from pipeline.smoothing.resonant import (
     ResonantParameters,
@@ -135,3 +139,18 @@ def test_resonance_above_nyquist_is_refused():
     bad = ResonantParameters(2e4, 1.3, 0.3, 150.0, 120.0, 0.25, 200.0)
     with pytest.raises(InputError):
         resonant_model(bad, DT_S)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [PARAMS, ResonantParameters(4.3, 1.48, 0.17, 110.0, 14.9, 0.23, 325.0)],
+)
+def test_steady_likelihood_of_the_fit_equals_the_general_filter(params):
+    model = resonant_model(params, DT_S)
+    z = _simulate(model, 4000, seed=13)
+    p = riccati_fixed_point(model, R_N2)
+    x0 = np.zeros(5)
+    x0[0] = z[0]
+    general = kalman_general(z, model, R_N2, x0, p, smooth=False, skip=5).log_likelihood
+    fast = steady_log_likelihood(z, model, R_N2, x0, skip=5)
+    assert fast == pytest.approx(general, rel=1e-9)

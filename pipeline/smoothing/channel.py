@@ -7,12 +7,14 @@ Steps (every number that decides something goes to the quality table, see
    cross-checked against the PSD floor of the moving signal (:mod:`pipeline.smoothing.noise`).
 2. **Gross spikes** are pre-screened with a local quadratic fit
    (:func:`pipeline.smoothing.spikes.residual_spike_mask`) only to keep them out of the fit.
-3. **Models** fitted by maximum likelihood with R fixed, on the longest gap-free moving stretch
-   (at most ``fit_max_s``): the local level and the local linear trend (one process noise
-   each, bounded Brent search) and the level + body + wheel-hop model
-   (:mod:`pipeline.smoothing.resonant`; seven parameters, L-BFGS-B on their logarithms, started
-   from the PSD peaks). The prior of the fit stretch is the steady prior covariance, so its
-   likelihood is exact for that prior and the forward pass is a pure steady-state recursion.
+3. **Models** fitted by maximum likelihood with R fixed, on gap-free moving stretches spread
+   over the drive (:func:`fit_pieces`, ``fit_max_s`` in all): the local level and the local
+   linear trend (one process noise each, bounded Brent search) and the level + body +
+   wheel-hop model (:mod:`pipeline.smoothing.resonant`; seven parameters, L-BFGS-B on their
+   logarithms, started from the PSD peaks and from the local level's solution). The prior of
+   each stretch is the steady prior covariance, so its likelihood is exact for that prior and
+   is one ``lfilter``
+   (:func:`pipeline.smoothing.general.steady_log_likelihood`).
    Each model's exact log-likelihood over the whole record (gaps included,
    :func:`pipeline.smoothing.general.kalman_general`) gives its AIC/BIC; the smallest wins.
 4. **Spikes**: with the chosen model, samples whose standardised leave-one-out residual
@@ -29,6 +31,7 @@ Steps (every number that decides something goes to the quality table, see
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,7 +40,7 @@ from scipy.signal import welch
 
 from pipeline.errors import InputError
 from pipeline.smoothing.estimate import estimate_process_noise
-from pipeline.smoothing.general import GeneralOutput, kalman_general, riccati_fixed_point
+from pipeline.smoothing.general import GeneralOutput, kalman_general, steady_log_likelihood
 from pipeline.smoothing.noise import NoiseEstimate, estimate_noise
 from pipeline.smoothing.resonant import (
     PARAMETER_NAMES,
@@ -90,7 +93,7 @@ class ChannelSettings:
     settle_s: float = 2.0
     leave_s: float = 0.5
     noise_band: tuple[float, float] = (0.7, 0.95)
-    fit_max_s: float = 60.0
+    fit_max_s: float = 120.0
 
 
 @dataclass(frozen=True)
@@ -168,24 +171,28 @@ def _peak_frequency(z: np.ndarray, dt: float, low: float, high: float) -> float:
 
 def _steady_log_likelihood(z: np.ndarray, model: LinearModel, r: float) -> float:
     """Exact log-likelihood of a gap-free stretch under the steady prior ``N([z0, 0..], P)``."""
-    p = riccati_fixed_point(model, r)
     x0 = np.zeros(model.state_dimension)
     x0[0] = z[0]
-    out = kalman_general(
-        z, model, r, x0, p, smooth=False, skip=LIKELIHOOD_SKIP, steady_covariance=p
-    )
-    return out.log_likelihood
+    return steady_log_likelihood(z, model, r, x0, skip=LIKELIHOOD_SKIP)
 
 
 def fit_resonant(
-    z: np.ndarray, sample_interval_s: float, r: float
+    pieces: list[np.ndarray],
+    sample_interval_s: float,
+    r: float,
+    level_start: float | None = None,
 ) -> tuple[ResonantParameters, float]:
-    """ML parameters of the resonant model on one gap-free stretch (R fixed); (params, loglik).
+    """ML parameters of the resonant model on gap-free stretches (R fixed); (params, loglik).
+
+    The log-likelihood is the sum over the stretches, each under the steady prior.
 
     Bounds: body 0.4-4 Hz, wheel-hop 4 Hz to min(30 Hz, 0.4 fs), damping ratios 0.02-1.5,
-    oscillator sd and level noise over eight decades around the data's own scale.
+    oscillator sd and level noise over eight decades around the data's own scale. Started from
+    the PSD peaks; with ``level_start`` (the local level's q) also from a level-dominated
+    point (the local level is nearly nested in this model), the better optimum is kept.
     """
     dt = sample_interval_s
+    z = np.concatenate(pieces)
     fs = 1.0 / dt
     hop_high = min(30.0, 0.4 * fs)
     if hop_high <= 4.5:
@@ -207,60 +214,98 @@ def fit_resonant(
     lower = np.array([level_q * 1e-6, 0.4, 0.02, total * 1e-4, 4.0, 0.02, total * 1e-4])
     upper = np.array([level_q * 1e4, 4.0, 1.5, total * 10.0, hop_high, 1.5, total * 10.0])
     x_start = np.log(np.clip(start.as_vector(), lower * 1.0001, upper / 1.0001))
-    n_used = max(z.size - LIKELIHOOD_SKIP, 1)
+    n_used = max(sum(piece.size - LIKELIHOOD_SKIP for piece in pieces), 1)
 
     def objective(theta: np.ndarray) -> float:
         params = ResonantParameters.from_vector(np.exp(theta))
         try:
-            value = _steady_log_likelihood(z, resonant_model(params, dt), r)
+            model = resonant_model(params, dt)
+            value = sum(_steady_log_likelihood(piece, model, r) for piece in pieces)
         except (np.linalg.LinAlgError, ValueError):
             return 1e3
         # per sample, so that the optimiser's tolerances do not depend on the record length
         return -value / n_used if np.isfinite(value) else 1e3
 
-    found = minimize(
-        objective,
-        x_start,
-        method="L-BFGS-B",
-        bounds=list(zip(np.log(lower), np.log(upper), strict=True)),
-        options={"maxiter": 200, "ftol": 1e-10},
-    )
-    params = ResonantParameters.from_vector(np.exp(found.x))
-    return params, -float(found.fun) * n_used
+    starts = [x_start]
+    if level_start is not None and level_start > 0:
+        alternative = start.as_vector()
+        alternative[0] = level_start
+        alternative[[3, 6]] = 0.05 * total
+        lower[0] = min(lower[0], 1e-3 * level_start)
+        upper[0] = max(upper[0], 1e3 * level_start)
+        starts.append(np.log(np.clip(alternative, lower * 1.0001, upper / 1.0001)))
+    best = None
+    for theta in starts:
+        found = minimize(
+            objective,
+            theta,
+            method="L-BFGS-B",
+            bounds=list(zip(np.log(lower), np.log(upper), strict=True)),
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
+        if best is None or found.fun < best.fun:
+            best = found
+    params = ResonantParameters.from_vector(np.exp(best.x))
+    return params, -float(best.fun) * n_used
 
 
-def _fit_stretch(z: np.ndarray, moving: np.ndarray, dt: float, fit_max_s: float) -> slice:
-    start, stop = _longest_run(moving & np.isfinite(z))
-    if stop - start < LIKELIHOOD_SKIP + 50:
-        start, stop = _longest_run(np.isfinite(z))
-    length = min(stop - start, max(round(fit_max_s / dt), 50))
-    middle = (start + stop) // 2
-    first = max(start, middle - length // 2)
-    return slice(first, first + length)
+def fit_pieces(
+    z: np.ndarray, moving: np.ndarray, dt: float, fit_max_s: float, n_pieces: int = 8
+) -> list[slice]:
+    """Gap-free moving stretches spread over the drive, ``fit_max_s`` in all.
+
+    The record is cut into ``n_pieces`` equal parts and the longest gap-free moving run of each
+    (at most ``fit_max_s / n_pieces``, from its middle) is taken, so that the fit sees the
+    drive's smooth and rough roads alike (a model fitted to one calm minute is overconfident
+    on the rough ones).
+    """
+    usable = np.asarray(moving, dtype=bool) & np.isfinite(z)
+    if np.count_nonzero(usable) < LIKELIHOOD_SKIP + 50:
+        usable = np.isfinite(z)
+    cap = max(round(fit_max_s / dt / n_pieces), 50)
+    bounds = np.linspace(0, z.size, n_pieces + 1).astype(int)
+    out = []
+    for lo, hi in itertools.pairwise(bounds):
+        start, stop = _longest_run(usable[lo:hi])
+        if stop - start < LIKELIHOOD_SKIP + 50:
+            continue
+        length = min(stop - start, cap)
+        first = lo + (start + stop) // 2 - length // 2
+        out.append(slice(first, first + length))
+    if not out:
+        start, stop = _longest_run(usable)
+        out.append(slice(start, stop))
+    return out
 
 
 def fit_candidates(
     z: np.ndarray,
     sample_interval_s: float,
     r: float,
-    fit_part: slice,
+    parts: list[slice],
     names: tuple[str, ...],
 ) -> list[FittedModel]:
-    """Fit every model in ``names`` on ``z[fit_part]``, score each on the whole record."""
-    piece = z[fit_part]
+    """Fit every model in ``names`` on ``z[parts]``, score each on the whole record."""
+    pieces = [z[part] for part in parts]
+    masked = np.full(z.size, np.nan)
+    for part in parts:
+        masked[part] = z[part]
     prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
     first = float(z[np.isfinite(z)][0])
     fits = []
+    level_q = None
     for name in names:
         if name == "resonant":
-            params, _ = fit_resonant(piece, sample_interval_s, r)
+            params, _ = fit_resonant(pieces, sample_interval_s, r, level_start=level_q)
             model = resonant_model(params, sample_interval_s)
             parameters = {key: float(getattr(params, key)) for key in PARAMETER_NAMES}
         else:
             estimate = estimate_process_noise(
-                piece, sample_interval_s, model=name, measurement_variance=r
+                masked, sample_interval_s, model=name, measurement_variance=r
             )
             model = random_walk_model(name, sample_interval_s, estimate.process_noise)
+            if name == "local_level":
+                level_q = estimate.process_noise
             unit = "N2_per_s" if name == "local_level" else "N2_per_s3"
             parameters = {f"process_noise_{unit}": estimate.process_noise}
         x0, p0 = stationary_prior(model, first, prior_sd)
@@ -405,8 +450,8 @@ def smooth_channel(
         )
     r = noise.used_sd_N**2
     names = CANDIDATES if settings.model == "auto" else (settings.model,)
-    fit_part = _fit_stretch(screened, ~np.asarray(standstill, dtype=bool), dt, settings.fit_max_s)
-    fits = fit_candidates(screened, dt, r, fit_part, names)
+    parts = fit_pieces(screened, ~np.asarray(standstill, dtype=bool), dt, settings.fit_max_s)
+    fits = fit_candidates(screened, dt, r, parts, names)
     fits.sort(key=lambda fit: getattr(fit, settings.criterion))
     best = fits[0]
     scale_window = max(window, round(LOCAL_SCALE_S / dt))

@@ -32,13 +32,15 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from scipy.signal import lfilter
+from scipy.signal import lfilter, ss2tf
 
 from pipeline.smoothing.resonant import LinearModel
 
 DEFAULT_TOLERANCE = 1e-11
 #: Modal recursions are used only when the eigenvector matrix is this well conditioned.
 _MAX_CONDITION = 1e8
+#: Steady runs are filtered in blocks of this many samples (bounded temporaries).
+_BLOCK = 65536
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,53 @@ def riccati_fixed_point(model: LinearModel, r: float) -> np.ndarray:
         x = f @ (k_h @ x @ k_h.T + r * np.outer(gain, gain)) @ f.T + q
         x = 0.5 * (x + x.T)
     return x
+
+
+def steady_log_likelihood(
+    load_N: np.ndarray,
+    model: LinearModel,
+    measurement_variance_N2: float,
+    initial_mean: np.ndarray,
+    *,
+    skip: int = 5,
+    steady_covariance: np.ndarray | None = None,
+) -> float:
+    """Log-likelihood of a gap-free record whose prior covariance is the steady one, fast.
+
+    With ``P[0|-1] = P`` (the Riccati fixed point) the gain is constant from the first sample,
+    and the one-step prediction ``H x[k|k-1]`` is the output of the time-invariant system
+    ``x[k|k] = M x[k-1|k-1] + K z[k]``, ``y[k] = H F x[k-1|k-1]``, started from
+    ``x[-1|-1] = F^-1 x[0|-1]``. Its transfer function (``scipy.signal.ss2tf``, poles = the
+    eigenvalues of M) runs as one ``lfilter`` on the data plus one on an impulse for the
+    initial state: the same value as :func:`kalman_general` with that prior (tested to 1e-9),
+    at a fraction of the cost; this is the objective of the maximum-likelihood fit.
+
+    Parameters
+    ----------
+    load_N : numpy.ndarray, shape (n,)
+        Finite samples only.
+    model, measurement_variance_N2, initial_mean, skip, steady_covariance
+        As :func:`kalman_general`.
+    """
+    z = np.asarray(load_N, dtype=float)
+    f, h, r = model.transition, model.observation, float(measurement_variance_N2)
+    d = f.shape[0]
+    p = riccati_fixed_point(model, r) if steady_covariance is None else steady_covariance
+    s = float(h @ p @ h + r)
+    k = p @ h / s
+    a = np.eye(d) - np.outer(k, h)
+    m = a @ f
+    hf = (h @ f).reshape(1, d)
+    x0 = np.asarray(initial_mean, dtype=float)
+    numerator, denominator = ss2tf(m, k.reshape(d, 1), hf, np.zeros((1, 1)))
+    prediction = lfilter(numerator[0], denominator, z)
+    impulse = np.zeros(z.size)
+    impulse[0] = 1.0
+    numerator, _ = ss2tf(m, (a @ x0).reshape(d, 1), hf, np.zeros((1, 1)))
+    prediction += lfilter(numerator[0], denominator, impulse)
+    prediction[0] = h @ x0
+    v = z[skip:] - prediction[skip:]
+    return float(-0.5 * (v.size * np.log(2.0 * np.pi * s) + np.dot(v, v) / s))
 
 
 class _Modes:
@@ -259,15 +308,19 @@ def kalman_general(
     while k < n:
         if in_steady and observed[k]:
             e = int(next_missing[k])
-            inputs = np.outer(z[k:e], k_ss)
-            inputs[0] += a_ss @ x
-            xf[k:e] = forward_modes.run(inputs)
-            pred_load[k] = h @ x
-            pred_load[k + 1 : e] = xf[k : e - 1] @ hf
+            # in blocks, so that the temporaries stay small on long records (exact: the
+            # recursion carries on from the last filtered mean)
+            for b0 in range(k, e, _BLOCK):
+                b1 = min(b0 + _BLOCK, e)
+                inputs = np.outer(z[b0:b1], k_ss)
+                inputs[0] += a_ss @ x
+                xf[b0:b1] = forward_modes.run(inputs)
+                pred_load[b0] = h @ x
+                pred_load[b0 + 1 : b1] = xf[b0 : b1 - 1] @ hf
+                x = f @ xf[b1 - 1]
             pred_var[k:e] = h @ p_ss @ h
             filt_var[k:e] = h @ pf_ss @ h
             steady[k:e] = True
-            x = f @ xf[e - 1]
             p = p_ss
             k = e
             if k < n:  # a missing sample follows
@@ -347,9 +400,11 @@ def _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity):
     while k >= 0:
         if steady[k]:
             a = int(run_start[k])
-            inputs = xf[a : k + 1][::-1] @ i_gf.T
-            inputs[0] += g_ss @ xs[k + 1]
-            xs[a : k + 1] = backward_modes.run(inputs)[::-1]
+            for b1 in range(k + 1, a, -_BLOCK):
+                b0 = max(b1 - _BLOCK, a)
+                inputs = xf[b0:b1][::-1] @ i_gf.T
+                inputs[0] += g_ss @ xs[b1]
+                xs[b0:b1] = backward_modes.run(inputs)[::-1]
             diff = ps - ps_ss
             j = k
             var[a : k + 1] = h @ ps_ss @ h
