@@ -17,6 +17,7 @@ from pipeline.smoothing.general import (
     kalman_general,
     riccati_fixed_point,
     steady_log_likelihood,
+    steady_log_likelihood_pieces,
 )
 from pipeline.smoothing.reference import kalman_reference
 from pipeline.smoothing.resonant import (
@@ -154,3 +155,17 @@ def test_steady_likelihood_of_the_fit_equals_the_general_filter(params):
     general = kalman_general(z, model, R_N2, x0, p, smooth=False, skip=5).log_likelihood
     fast = steady_log_likelihood(z, model, R_N2, x0, skip=5)
     assert fast == pytest.approx(general, rel=1e-9)
+
+
+def test_piecewise_steady_likelihood_is_the_sum_over_pieces():
+    model = resonant_model(PARAMS, DT_S)
+    z = _simulate(model, 3000, seed=17)
+    pieces = [z[:1000], z[1200:2000], z[2100:]]
+    total = 0.0
+    for piece in pieces:
+        x0 = np.zeros(5)
+        x0[0] = piece[0]
+        total += steady_log_likelihood(piece, model, R_N2, x0, skip=5)
+    assert steady_log_likelihood_pieces(pieces, model, R_N2, skip=5) == pytest.approx(
+        total, rel=1e-12
+    )

@@ -15,8 +15,9 @@ Steps (every number that decides something goes to the quality table, see
    each stretch is the steady prior covariance, so its likelihood is exact for that prior and
    is one ``lfilter``
    (:func:`pipeline.smoothing.general.steady_log_likelihood`).
-   Each model's exact log-likelihood over the whole record (gaps included,
-   :func:`pipeline.smoothing.general.kalman_general`) gives its AIC/BIC; the smallest wins.
+   Each model's log-likelihood of the same pieces gives its AIC/BIC; the smallest wins. The
+   chosen model then runs the exact filter/smoother over the whole record, gaps included
+   (:func:`pipeline.smoothing.general.kalman_general`).
 4. **Spikes**: with the chosen model, samples whose standardised leave-one-out residual
    (auxiliary residual) exceeds ``spike_threshold`` are flagged, the largest of each cluster
    per pass, treated as missing and the smoother rerun, until none is left. The threshold is in
@@ -40,7 +41,11 @@ from scipy.signal import welch
 
 from pipeline.errors import InputError
 from pipeline.smoothing.estimate import estimate_process_noise
-from pipeline.smoothing.general import GeneralOutput, kalman_general, steady_log_likelihood
+from pipeline.smoothing.general import (
+    GeneralOutput,
+    kalman_general,
+    steady_log_likelihood_pieces,
+)
 from pipeline.smoothing.noise import NoiseEstimate, estimate_noise
 from pipeline.smoothing.resonant import (
     PARAMETER_NAMES,
@@ -169,13 +174,6 @@ def _peak_frequency(z: np.ndarray, dt: float, low: float, high: float) -> float:
     return float(f[band][np.argmax(psd[band] * f[band] ** 2)])
 
 
-def _steady_log_likelihood(z: np.ndarray, model: LinearModel, r: float) -> float:
-    """Exact log-likelihood of a gap-free stretch under the steady prior ``N([z0, 0..], P)``."""
-    x0 = np.zeros(model.state_dimension)
-    x0[0] = z[0]
-    return steady_log_likelihood(z, model, r, x0, skip=LIKELIHOOD_SKIP)
-
-
 def fit_resonant(
     pieces: list[np.ndarray],
     sample_interval_s: float,
@@ -220,7 +218,7 @@ def fit_resonant(
         params = ResonantParameters.from_vector(np.exp(theta))
         try:
             model = resonant_model(params, dt)
-            value = sum(_steady_log_likelihood(piece, model, r) for piece in pieces)
+            value = steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
         except (np.linalg.LinAlgError, ValueError):
             return 1e3
         # per sample, so that the optimiser's tolerances do not depend on the record length
@@ -241,7 +239,7 @@ def fit_resonant(
             theta,
             method="L-BFGS-B",
             bounds=list(zip(np.log(lower), np.log(upper), strict=True)),
-            options={"maxiter": 200, "ftol": 1e-10},
+            options={"maxiter": 100, "ftol": 1e-9},
         )
         if best is None or found.fun < best.fun:
             best = found
@@ -285,13 +283,16 @@ def fit_candidates(
     parts: list[slice],
     names: tuple[str, ...],
 ) -> list[FittedModel]:
-    """Fit every model in ``names`` on ``z[parts]``, score each on the whole record."""
+    """Fit every model in ``names`` on ``z[parts]`` and score it there (AIC, BIC).
+
+    The score is the steady-prior likelihood of the same pieces for every model
+    (:func:`pipeline.smoothing.general.steady_log_likelihood_pieces`); the pieces span the
+    drive, and one likelihood of 120 s costs one ``lfilter`` instead of a pass over the record.
+    """
     pieces = [z[part] for part in parts]
     masked = np.full(z.size, np.nan)
     for part in parts:
         masked[part] = z[part]
-    prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
-    first = float(z[np.isfinite(z)][0])
     fits = []
     level_q = None
     for name in names:
@@ -308,14 +309,12 @@ def fit_candidates(
                 level_q = estimate.process_noise
             unit = "N2_per_s" if name == "local_level" else "N2_per_s3"
             parameters = {f"process_noise_{unit}": estimate.process_noise}
-        x0, p0 = stationary_prior(model, first, prior_sd)
-        out = kalman_general(z, model, r, x0, p0, smooth=False, skip=LIKELIHOOD_SKIP)
+        loglik = steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+        n_used = sum(piece.size - LIKELIHOOD_SKIP for piece in pieces)
         k = model.n_parameters
-        aic = 2.0 * k - 2.0 * out.log_likelihood
-        bic = k * np.log(out.n_likelihood) - 2.0 * out.log_likelihood
-        fits.append(
-            FittedModel(name, model, parameters, out.log_likelihood, out.n_likelihood, aic, bic)
-        )
+        aic = 2.0 * k - 2.0 * loglik
+        bic = k * np.log(n_used) - 2.0 * loglik
+        fits.append(FittedModel(name, model, parameters, loglik, n_used, aic, bic))
     return fits
 
 

@@ -182,6 +182,38 @@ def steady_log_likelihood(
     return float(-0.5 * (v.size * np.log(2.0 * np.pi * s) + np.dot(v, v) / s))
 
 
+def steady_log_likelihood_pieces(
+    pieces: list[np.ndarray], model: LinearModel, measurement_variance_N2: float, *, skip: int = 5
+) -> float:
+    """Sum of :func:`steady_log_likelihood` over gap-free pieces, each with the prior mean
+    ``[first sample, 0, ...]``: the Riccati solution and the transfer functions are computed
+    once (the free response to the initial level is that level times one impulse response).
+    """
+    f, h, r = model.transition, model.observation, float(measurement_variance_N2)
+    d = f.shape[0]
+    p = riccati_fixed_point(model, r)
+    s = float(h @ p @ h + r)
+    k = p @ h / s
+    a = np.eye(d) - np.outer(k, h)
+    m = a @ f
+    hf = (h @ f).reshape(1, d)
+    numerator, denominator = ss2tf(m, k.reshape(d, 1), hf, np.zeros((1, 1)))
+    free_numerator, _ = ss2tf(m, a[:, :1], hf, np.zeros((1, 1)))
+    longest = max(piece.size for piece in pieces)
+    impulse = np.zeros(longest)
+    impulse[0] = 1.0
+    free = lfilter(free_numerator[0], denominator, impulse)
+    free[0] = h[0]
+    total, count = 0.0, 0
+    for piece in pieces:
+        z = np.asarray(piece, dtype=float)
+        prediction = lfilter(numerator[0], denominator, z) + z[0] * free[: z.size]
+        v = z[skip:] - prediction[skip:]
+        total += float(np.dot(v, v))
+        count += v.size
+    return float(-0.5 * (count * np.log(2.0 * np.pi * s) + total / s))
+
+
 class _Modes:
     """y[j] = M y[j-1] + u[j] through the eigenvectors of M (or a loop if ill-conditioned).
 
