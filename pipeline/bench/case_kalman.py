@@ -59,8 +59,12 @@ def _resonant_channel(n: int, dt: float, seed: int = 2) -> np.ndarray:
 
 
 def run_resonant(repeats: int = 3, quick: bool = False) -> dict:
-    """Cost per sample of the resonant model, and its agreement with filterpy."""
-    n = 5_000 if quick else 200_000
+    """Cost per sample of the resonant model, and its agreement with filterpy.
+
+    The quick run still takes 20,000 samples: on fewer the transients after the five gaps
+    (about 700 samples each, the plain recursion) dominate the cost per sample.
+    """
+    n = 20_000 if quick else 200_000
     reference_samples = 5_000
     dt, r = 0.005, 9.0
     model = resonant_model(ResonantParameters(2e4, 1.3, 0.3, 150.0, 12.0, 0.25, 200.0), dt)
