@@ -104,6 +104,30 @@ stages:
           persist: true
       - processed/quality/segment:
           persist: true
+  identify:
+    cmd: python -m pipeline stage identify
+    deps:
+      - processed/signals
+      - processed/smoothed
+      - processed/sections
+      - processed/alignment
+      - processed/profile
+      - raw/drives
+      - raw/vehicles
+      - pipeline/stages/identify.py
+      - pipeline/identification
+      - pipeline/vehicle
+      - pipeline/analysis/matched.py
+      - pipeline/io
+      - pipeline/config.py
+      - pipeline/paths.py
+      - pipeline/schema.py
+    params:
+      - drives
+      - identification
+    outs:
+      - processed/identification:
+          persist: true
   roughness:
     cmd: python -m pipeline stage roughness
     deps:

@@ -58,6 +58,16 @@ comparison:
   reference_model: full_car
   reference_tyre_model: point
 
+identification:                    # the car identified from its own drive (identify stage)
+  train_speeds_kmh: [40.0, 80.0]   # sections fitted; the other speed classes are held out
+  tyre_models: [point, line_static, cam]   # candidates; the highest likelihood is kept
+  band_hz: [0.5, 20.0]             # frequency band of the fit
+  method: frequency                # Whittle likelihood of the DFTs (or: time, output error)
+  max_correlation: 0.95            # beyond it with another parameter: not identifiable
+  max_relative_sd: 0.1             # relative standard error beyond it (95 % beyond +-20 %): not identifiable
+  standstill_speed_mps: 0.3
+  smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
+
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)
   incremental: true   # skip a drive's stage when its inputs, code and params hashes are unchanged

@@ -28,6 +28,7 @@ COMMANDS: tuple[str, ...] = (
     "calibrate",
     "iri",
     "modal",
+    "identify",
     "validate",
     "synth",
     "fleet",

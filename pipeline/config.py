@@ -132,11 +132,13 @@ class PipelineConfig:
     roughness: RoughnessSettings = field(default_factory=RoughnessSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     comparison: ComparisonSettings = field(default_factory=ComparisonSettings)
+    identification: Any = None
     fleet: FleetSettings = field(default_factory=FleetSettings)
 
 
 def _section_classes() -> dict[str, type]:
     from pipeline.calibration.settings import CalibrationSettings
+    from pipeline.identification.settings import IdentificationSettings
     from pipeline.segmentation.sections import SectionSettings
 
     return {
@@ -148,6 +150,7 @@ def _section_classes() -> dict[str, type]:
         "roughness": RoughnessSettings,
         "simulation": SimulationSettings,
         "comparison": ComparisonSettings,
+        "identification": IdentificationSettings,
         "fleet": FleetSettings,
     }
 

@@ -144,6 +144,18 @@ class Paths:
         return self.calibration_dir / "fits.parquet"
 
     @property
+    def identification_dir(self) -> Path:
+        return self.processed / "identification"
+
+    def identification_json(self, drive_id: str) -> Path:
+        """``processed/identification/<drive>.json``: the identified parameters."""
+        return self.identification_dir / f"{check_id(drive_id, 'drive id')}.json"
+
+    def identification_yaml(self, drive_id: str) -> Path:
+        """``processed/identification/<drive>.yaml``: the identified car as a vehicle file."""
+        return self.identification_dir / f"{check_id(drive_id, 'drive id')}.yaml"
+
+    @property
     def metrics_dir(self) -> Path:
         return self.processed / "metrics"
 

@@ -46,6 +46,7 @@ def test_outputs_are_the_paths_the_code_writes():
         for p in (
             paths.calibration_dir,
             paths.metrics_dir,
+            paths.identification_dir,
             paths.drive_reports,
             paths.calibration_report_dir,
             paths.fleet_report_dir,

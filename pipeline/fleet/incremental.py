@@ -39,6 +39,7 @@ STAGE_OUTPUTS: dict[str, tuple[tuple[str, str], ...]] = {
     "loads": (("table", "loads"), ("quality", "loads")),
     "smooth": (("table", "smoothed"), ("quality", "smooth")),
     "segment": (("table", "sections"), ("table", "alignment"), ("quality", "segment")),
+    "identify": (("identification", ""),),
     "roughness": (("table", "roughness"), ("table", "roughness_intervals")),
     "simulate": (("table", "simulated"), ("quality", "simulate")),
     "compare": (("table", "comparison"), ("metrics", "")),
@@ -64,6 +65,8 @@ def _output_path(paths: Paths, kind: str, name: str, drive_id: str) -> Path:
         return paths.metrics(drive_id)
     if kind == "report":
         return paths.drive_report_dir(drive_id)
+    if kind == "identification":
+        return paths.identification_json(drive_id)
     raise KeyError(kind)
 
 
@@ -78,6 +81,8 @@ def _output_folder(paths: Paths, stage: str) -> Path:
         return paths.drive_reports
     if kind == "metrics":
         return paths.metrics_dir
+    if kind == "identification":
+        return paths.identification_dir
     return paths.stage_dir(name) if kind == "table" else paths.quality_dir(name)
 
 

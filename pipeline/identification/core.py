@@ -1,0 +1,648 @@
+"""Identify the car from its own drive: statics, dynamics, identifiability, validation.
+
+Steps (:func:`identify`):
+
+1. static wheel loads from the standstills (:mod:`.static`): total mass, CG along the
+   wheelbase (with the unsprung masses), the left/right split;
+2. per candidate tyre contact model, the effective road heights of the four wheels over the
+   training sections (the aligned profile at the measured distance) and the Whittle fit of the
+   7-DOF road-to-load response (:mod:`.frequency`); the contact model of highest likelihood is
+   kept (every candidate has the same parameters, so this is also the AIC choice);
+3. identifiability: a parameter whose relative standard error exceeds ``max_relative_sd``, or
+   that is correlated beyond ``max_correlation`` with another (the less determined of the
+   pair), is fixed at its file value and the rest refitted, until none is left;
+4. intervals: Wald intervals of the log ratios, replaced by a profile-likelihood interval where
+   the likelihood at the Wald ends is far from the quadratic prediction;
+5. validation on the held-out sections: the identified and the file car (7-DOF, the chosen
+   contact model, lift-off) over the whole drive; DLC and nRMSE per section and wheel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+import scipy.interpolate
+import scipy.optimize
+
+from pipeline.errors import InputError
+from pipeline.identification import frequency as freq
+from pipeline.identification.model import (
+    DYNAMIC_NAMES,
+    ParameterSpace,
+    StaticAxleLoads,
+    frequency_response,
+    get_value,
+    with_static_loads,
+)
+from pipeline.identification.settings import IdentificationSettings
+from pipeline.identification.static import StaticLoads, flat_road_loads, static_loads
+from pipeline.schema import WHEELS
+from pipeline.vehicle.parameters import VehicleParameters
+from pipeline.vehicle.tyre import MODELS as TYRE_MODELS
+from pipeline.vehicle.tyre import TyreParameters, static_deflection_m, wheel_inputs
+
+#: chi-square(1) 95 % quantile: the profile interval is where 2 (C - C_min) / s^2 reaches it.
+CHI2_95 = 3.841458820694124
+Z_95 = 1.959963984540054
+
+
+@dataclass(frozen=True)
+class DriveData:
+    """What identification reads from one drive (SI units, strain time base).
+
+    Attributes
+    ----------
+    time_s, speed_mps : ndarray, shape (n,)
+    road_distance_m : ndarray, shape (n,)
+        Front-axle position on the aligned profile's axis, m.
+    load_N : ndarray, shape (n, 4)
+        Smoothed (or calibrated) wheel loads, WHEELS order, N.
+    load_sd_N : ndarray, shape (n, 4) or None
+    profile_distance_m, left_height_m, right_height_m : ndarray, shape (p,)
+        The aligned profile, regular spacing, m.
+    sections : DataFrame
+        ``section_id``, ``start_index``, ``end_index``, ``nominal_speed_kmh``.
+    """
+
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    road_distance_m: np.ndarray
+    load_N: np.ndarray
+    load_sd_N: np.ndarray | None
+    profile_distance_m: np.ndarray
+    left_height_m: np.ndarray
+    right_height_m: np.ndarray
+    sections: pd.DataFrame
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One parameter: value (SI), standard error, 95 % interval, and whether it was estimated."""
+
+    value: float
+    sd: float | None
+    identifiable: bool
+    nominal: float
+    interval_95: tuple[float, float] | None = None
+    source: str = "file"  # "static", "dynamic" or "file"
+    interval_method: str = ""  # "wald (log)", "profile likelihood", "delta"
+    reason: str = ""  # why not identifiable
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Everything :func:`identify` found (see :func:`pipeline.identification.output.to_json`)."""
+
+    vehicle: VehicleParameters  # the identified car (file values where not identifiable)
+    nominal: VehicleParameters
+    estimates: dict[str, Estimate]  # key path -> estimate, every numeric leaf of the file
+    static: StaticLoads
+    tyre_model: str
+    tyre_log_likelihood: dict[str, float]
+    correlation_names: tuple[str, ...]
+    correlation: np.ndarray
+    train_sections: tuple[int, ...]
+    validation: pd.DataFrame  # per held-out section and wheel
+    method: str
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+def tyre_parameters_of(vehicle: VehicleParameters) -> dict[str, TyreParameters]:
+    """Tyre geometry per axle with the static deflection of ``vehicle``'s static loads."""
+    static = vehicle.static_wheel_load_N
+    return {
+        axle: TyreParameters(
+            radius_m=vehicle.axle(axle).tyre_radius_m,
+            width_m=vehicle.axle(axle).tyre_width_m,
+            static_deflection_m=static_deflection_m(
+                float(static[0 if axle == "front" else 2]),
+                vehicle.axle(axle).tyre_stiffness_N_per_m,
+            ),
+        )
+        for axle in ("front", "rear")
+    }
+
+
+def effective_heights(
+    data: DriveData, vehicle: VehicleParameters, tyre_model: str, rows: np.ndarray
+) -> np.ndarray:
+    """Effective road heights of the four wheels at sample ``rows``, m, shape (len(rows), 4)."""
+    tyres = tyre_parameters_of(vehicle)
+    inputs = wheel_inputs(
+        data.profile_distance_m,
+        data.left_height_m,
+        data.right_height_m,
+        data.road_distance_m[rows],
+        vehicle.wheelbase_m,
+        front_tyre=tyres["front"],
+        rear_tyre=tyres["rear"],
+        model=tyre_model,
+        track_width_m=2.0 * vehicle.front.half_track_m,
+    )
+    return inputs.height_m
+
+
+#: Profiles coarser than this are resampled (cubic spline) before the tyre model, m.
+MAX_PROFILE_SPACING_M = 0.03
+
+
+def refined_profile(data: DriveData) -> DriveData:
+    """``data`` with its profile resampled by a cubic spline to at most
+    :data:`MAX_PROFILE_SPACING_M` spacing.
+
+    The tyre models integrate the piecewise-linear interpolant of the profile, which at 0.1 m
+    spacing attenuates a 0.9 m wavelength (the wheel hop at 40 km/h) by about 4 %: a bias of
+    the same size in the tyre stiffness. A cubic spline keeps such wavelengths to 0.1 %.
+    """
+    x = np.asarray(data.profile_distance_m, dtype=float)
+    spacing = float(np.median(np.diff(x)))
+    factor = int(np.ceil(spacing / MAX_PROFILE_SPACING_M))
+    if factor <= 1:
+        return data
+    fine = np.linspace(x[0], x[-1], (len(x) - 1) * factor + 1)
+    left = scipy.interpolate.CubicSpline(x, data.left_height_m)(fine)
+    right = scipy.interpolate.CubicSpline(x, data.right_height_m)(fine)
+    return replace(data, profile_distance_m=fine, left_height_m=left, right_height_m=right)
+
+
+def _section_rows(sections: pd.DataFrame, ids) -> dict[int, np.ndarray]:
+    out = {}
+    for row in sections.itertuples(index=False):
+        if int(row.section_id) in ids:
+            out[int(row.section_id)] = np.arange(int(row.start_index), int(row.end_index))
+    return out
+
+
+def _pick_sections(sections: pd.DataFrame, speeds, source: str) -> tuple[list[int], list[int]]:
+    nominal = sections["nominal_speed_kmh"].to_numpy(dtype=float)
+    ids = sections["section_id"].to_numpy(dtype=int)
+    wanted = np.array([any(abs(v - s) < 1e-6 for s in speeds) for v in nominal])
+    train = [int(i) for i in ids[wanted]]
+    held = [
+        int(i) for i, v, w in zip(ids, nominal, wanted, strict=True) if np.isfinite(v) and not w
+    ]
+    if not train:
+        found = sorted({float(v) for v in nominal if np.isfinite(v)})
+        raise InputError(
+            source,
+            "key identification.train_speeds_kmh",
+            "speed classes that the drive has sections of",
+            f"{list(speeds)}; the drive's classes are {found}",
+        )
+    return train, held
+
+
+def _spectra(data, vehicle, tyre_model, rows_by_section, band) -> list[freq.SectionSpectra]:
+    fs = 1.0 / float(np.median(np.diff(data.time_s)))
+    out = []
+    for sid, rows in rows_by_section.items():
+        load = _filled(data.load_N[rows])
+        road = effective_heights(data, vehicle, tyre_model, rows)
+        out.append(freq.section_spectra(sid, fs, load, road, band))
+    return out
+
+
+def _filled(load: np.ndarray) -> np.ndarray:
+    """Loads with non-finite samples linearly interpolated (per column)."""
+    out = np.array(load, dtype=float)
+    for k in range(out.shape[1]):
+        bad = ~np.isfinite(out[:, k])
+        if bad.any() and (~bad).any():
+            idx = np.arange(len(out))
+            out[bad, k] = np.interp(idx[bad], idx[~bad], out[~bad, k])
+    return out
+
+
+def _correlation(cov: np.ndarray) -> np.ndarray:
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = cov / np.outer(sd, sd)
+    corr[~np.isfinite(corr)] = 0.0
+    np.fill_diagonal(corr, 1.0)
+    return corr
+
+
+def worst_offender(
+    names: tuple[str, ...], cov: np.ndarray, settings: IdentificationSettings
+) -> tuple[str, str] | None:
+    """The parameter to fix next and why, or None when every free one is identifiable.
+
+    The largest relative standard error beyond ``max_relative_sd`` first; otherwise, of the
+    most correlated pair beyond ``max_correlation``, the one with the larger standard error.
+    """
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # of log ratios: relative
+    if not np.all(np.isfinite(sd)):
+        j = int(np.flatnonzero(~np.isfinite(sd))[0])
+        return names[j], "no information (singular)"
+    j = int(np.argmax(sd))
+    if sd[j] > settings.max_relative_sd:
+        return names[j], f"relative standard error {sd[j]:.2f} > {settings.max_relative_sd:g}"
+    corr = np.abs(_correlation(cov))
+    np.fill_diagonal(corr, 0.0)
+    if corr.size and corr.max() > settings.max_correlation:
+        i, k = np.unravel_index(int(np.argmax(corr)), corr.shape)
+        drop = i if sd[i] >= sd[k] else k
+        other = k if drop == i else i
+        return (
+            names[drop],
+            f"correlation {corr[i, k]:.3f} with {names[other]} > {settings.max_correlation:g}",
+        )
+    return None
+
+
+def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, float] | None:
+    """Profile-likelihood 95 % interval of log ratio ``j`` when the likelihood is far from
+    quadratic at the Wald ends (None: the Wald interval stands).
+
+    The cost is that of the fit's final weights, ``C = |r|^2 / 2``; the interval is where the
+    profile ``min_{others} 2 (C - C_min) / s^2`` reaches the chi-square(1) 95 % quantile.
+    """
+    scale = fit.scale
+    theta_hat = fit.theta
+    p = len(theta_hat)
+    dof = max(len(fit.residual) - p, 1)
+    s2 = float(fit.residual @ fit.residual) / dof
+
+    def cost(theta):
+        r = freq._whitened(freq._errors(space, theta, spectra), scale)
+        return 0.5 * float(r @ r)
+
+    c_min = cost(theta_hat)
+    cov = fit.covariance()
+    others = [k for k in range(p) if k != j]
+
+    def profile(value: float) -> float:
+        start = theta_hat + cov[:, j] / cov[j, j] * (value - theta_hat[j])
+        if not others:
+            t = theta_hat.copy()
+            t[j] = value
+            return 2.0 * (cost(t) - c_min) / s2
+
+        def fun(sub):
+            t = np.empty(p)
+            t[j] = value
+            t[others] = sub
+            return freq._whitened(freq._errors(space, t, spectra), scale)
+
+        res = scipy.optimize.least_squares(
+            fun,
+            np.clip(start[others], -freq.THETA_BOUND, freq.THETA_BOUND),
+            bounds=(-freq.THETA_BOUND, freq.THETA_BOUND),
+            diff_step=1e-5,
+            max_nfev=20,
+        )
+        return 2.0 * (res.cost - c_min) / s2
+
+    ends = []
+    quadratic = True
+    for sign in (-1.0, 1.0):
+        end = theta_hat[j] + sign * Z_95 * se
+        ratio = profile(end) / CHI2_95
+        ends.append((end, ratio))
+        if not 0.7 < ratio < 1.4:
+            quadratic = False
+    if quadratic:
+        return None
+    out = []
+    for sign, (end, ratio) in zip((-1.0, 1.0), ends, strict=True):
+        lo, hi = theta_hat[j], end
+        level = ratio
+        # widen until the profile crosses the quantile, then bisect (few steps: 1 % of se)
+        steps = 0
+        while level < 1.0 and steps < 6 and abs(hi) < freq.THETA_BOUND:
+            lo, hi = hi, theta_hat[j] + sign * 2.0 * abs(hi - theta_hat[j])
+            hi = float(np.clip(hi, -freq.THETA_BOUND, freq.THETA_BOUND))
+            level = profile(hi) / CHI2_95
+            steps += 1
+        if level < 1.0:
+            out.append(hi)
+            continue
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            if profile(mid) / CHI2_95 < 1.0:
+                lo = mid
+            else:
+                hi = mid
+        out.append(0.5 * (lo + hi))
+    return (min(out), max(out))
+
+
+def identify(
+    data: DriveData,
+    vehicle: VehicleParameters,
+    settings: IdentificationSettings,
+    source: str = "params.yaml",
+) -> Identification:
+    """Identify ``vehicle`` (the file car) from one drive (see the module docstring).
+
+    Raises
+    ------
+    InputError
+        No standstill, no training section, an unknown tyre model, or static loads that
+        leave no sprung mass (a sign or unit slip upstream).
+    """
+    for name in settings.tyre_models:
+        if name not in TYRE_MODELS:
+            raise InputError(
+                source,
+                "key identification.tyre_models",
+                f"tyre models among {', '.join(TYRE_MODELS)}",
+                repr(name),
+            )
+    if settings.method not in ("frequency", "time"):
+        raise InputError(
+            source, "key identification.method", "'frequency' or 'time'", repr(settings.method)
+        )
+    band = (float(settings.band_hz[0]), float(settings.band_hz[1]))
+    data = refined_profile(data)
+    static = static_loads(
+        data.time_s,
+        data.speed_mps,
+        data.load_N,
+        data.load_sd_N,
+        settings.standstill_speed_mps,
+    )
+    axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
+    try:
+        reference = with_static_loads(vehicle, axle_loads)
+    except ValueError as error:
+        raise InputError(
+            "smoothed loads", "static load", "loads that carry the unsprung masses", str(error)
+        ) from None
+    train, held = _pick_sections(data.sections, settings.train_speeds_kmh, source)
+    rows = _section_rows(data.sections, set(train))
+    notes: list[str] = []
+
+    # 2. contact model by likelihood, all dynamic parameters free
+    space = ParameterSpace(reference, axle_loads, DYNAMIC_NAMES, {})
+    fits, spectra_by_model = {}, {}
+    for tyre_model in settings.tyre_models:
+        spectra = _spectra(data, reference, tyre_model, rows, band)
+        spectra_by_model[tyre_model] = spectra
+        fits[tyre_model] = freq.fit_frequency(
+            space, spectra, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
+        )
+    log_l = {m: float(f.log_likelihood) for m, f in fits.items()}
+    tyre_model = max(log_l, key=log_l.get)
+    fit = fits[tyre_model]
+    spectra = spectra_by_model[tyre_model]
+
+    # 3. identifiability: fix the worst offender at its file value, refit, repeat
+    reasons: dict[str, str] = {}
+    while True:
+        cov = fit.covariance() if space.free else np.zeros((0, 0))
+        offender = worst_offender(space.free, cov, settings) if space.free else None
+        if offender is None:
+            break
+        name, why = offender
+        reasons[name] = why
+        keep = [k for k, n in enumerate(space.free) if n != name]
+        space = ParameterSpace(
+            reference,
+            axle_loads,
+            tuple(space.free[k] for k in keep),
+            {**space.fixed, name: get_value(vehicle, name)},
+        )
+        fit = freq.fit_frequency(
+            space,
+            spectra,
+            theta0=fit.theta[keep],
+            smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
+        )
+    if settings.method == "time":
+        from pipeline.identification.timedomain import fit_time
+
+        records = time_records(data, reference, tyre_model, rows, band)
+        time_fit = fit_time(space, records, band, theta0=fit.theta)
+        theta, cov = time_fit.theta, time_fit.covariance
+        notes.append("time-domain output error (sandwich covariance), started at the Whittle fit")
+    else:
+        theta, cov = fit.theta, cov
+    identified = space.vehicle(theta)
+
+    # the standstills' warp (uneven road under a four-wheeled car), with the identified car
+    gain = frequency_response(identified, np.zeros(1))[0].real
+    heights = np.array(
+        [
+            effective_heights(data, identified, tyre_model, np.arange(a, b)).mean(axis=0)
+            for a, b in static.runs
+        ]
+    )
+    static = flat_road_loads(static, gain, heights)
+    axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
+    reference = with_static_loads(vehicle, axle_loads)
+    space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
+    # the free values are ratios to the file's, which the static loads do not change
+    identified = space.vehicle(theta)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+    # 4. intervals
+    estimates: dict[str, Estimate] = {}
+    for j, name in enumerate(space.free):
+        value = get_value(identified, name)
+        interval = (value * np.exp(-Z_95 * se[j]), value * np.exp(Z_95 * se[j]))
+        method = "wald (log ratio)"
+        if settings.method == "frequency":
+            profiled = _profile_interval(space, spectra, fit, j, se[j])
+            if profiled is not None:
+                base = get_value(reference, name)
+                interval = (base * np.exp(profiled[0]), base * np.exp(profiled[1]))
+                method = "profile likelihood"
+        estimates[name] = Estimate(
+            value=value,
+            sd=float(value * se[j]),
+            identifiable=True,
+            nominal=get_value(vehicle, name),
+            interval_95=(float(interval[0]), float(interval[1])),
+            source="dynamic",
+            interval_method=method,
+        )
+    for name in DYNAMIC_NAMES:
+        if name not in estimates:
+            estimates[name] = Estimate(
+                value=get_value(vehicle, name),
+                sd=None,
+                identifiable=False,
+                nominal=get_value(vehicle, name),
+                reason=reasons.get(name, "fixed"),
+            )
+    estimates.update(_static_estimates(vehicle, identified, static, space, cov))
+    for name in _file_only_names(vehicle):
+        if name not in estimates:
+            estimates[name] = Estimate(
+                value=get_value(vehicle, name),
+                sd=None,
+                identifiable=False,
+                nominal=get_value(vehicle, name),
+                reason="not carried by wheel loads (geometry)",
+            )
+
+    validation = validate(data, vehicle, identified, tyre_model, held, static)
+    return Identification(
+        vehicle=identified,
+        nominal=vehicle,
+        estimates=estimates,
+        static=static,
+        tyre_model=tyre_model,
+        tyre_log_likelihood=log_l,
+        correlation_names=space.free,
+        correlation=_correlation(cov) if space.free else np.zeros((0, 0)),
+        train_sections=tuple(train),
+        validation=validation,
+        method=settings.method,
+        notes=tuple(notes),
+    )
+
+
+def time_records(data, vehicle, tyre_model, rows_by_section, band, burn_in_s: float = 3.0):
+    """:class:`~pipeline.identification.timedomain.SectionRecord` of the training sections."""
+    from pipeline.identification.timedomain import SectionRecord, band_pass
+
+    dt = float(np.median(np.diff(data.time_s)))
+    burn = round(burn_in_s / dt)
+    static = vehicle.static_wheel_load_N
+    out = []
+    for rows in rows_by_section.values():
+        first = max(0, int(rows[0]) - burn)
+        span = np.arange(first, int(rows[-1]) + 1)
+        load = band_pass(_filled(data.load_N[span]) - static, dt, band)
+        road = effective_heights(data, vehicle, tyre_model, span)
+        out.append(SectionRecord(load, road, dt, int(rows[0]) - first))
+    return out
+
+
+def _file_only_names(vehicle: VehicleParameters) -> list[str]:
+    names = ["sprung_mass_kg", "roll_inertia_kg_m2", "pitch_inertia_kg_m2"]
+    names += ["cg_to_front_axle_m", "cg_to_rear_axle_m"]
+    for axle in ("front", "rear"):
+        for key in (
+            "half_track_m",
+            "unsprung_mass_kg",
+            "suspension_stiffness_N_per_m",
+            "suspension_damping_Ns_per_m",
+            "tyre_stiffness_N_per_m",
+            "tyre_damping_Ns_per_m",
+            "tyre_radius_m",
+            "tyre_width_m",
+        ):
+            names.append(f"axles.{axle}.{key}")
+    return names
+
+
+def _static_estimates(vehicle, identified, static: StaticLoads, space, cov) -> dict:
+    """Sprung mass and CG with their standard errors (delta method over the static axle
+    loads and the unsprung masses' covariance)."""
+    from pipeline.schema import GRAVITY_MPS2 as g
+
+    sd_f = float(np.hypot(static.wheel_load_sd_N[0], static.wheel_load_sd_N[1]))
+    sd_r = float(np.hypot(static.wheel_load_sd_N[2], static.wheel_load_sd_N[3]))
+    names = ("axles.front.unsprung_mass_kg", "axles.rear.unsprung_mass_kg")
+    mu = np.array([get_value(identified, n) for n in names])
+    cov_mu = np.zeros((2, 2))
+    for a, na in enumerate(names):
+        for b, nb in enumerate(names):
+            if na in space.free and nb in space.free:
+                i, k = space.free.index(na), space.free.index(nb)
+                cov_mu[a, b] = cov[i, k] * mu[a] * mu[b]
+    x = np.array([static.front_axle_N, static.rear_axle_N, mu[0], mu[1]])
+    cov_x = np.zeros((4, 4))
+    cov_x[0, 0], cov_x[1, 1] = sd_f**2, sd_r**2
+    cov_x[2:, 2:] = cov_mu
+    wheelbase = vehicle.wheelbase_m
+
+    def derived(v):
+        ms = v[0] / g + v[1] / g - 2 * (v[2] + v[3])
+        a = wheelbase * (v[1] / g - 2 * v[3]) / ms
+        return np.array([ms, a, wheelbase - a])
+
+    base = derived(x)
+    grad = np.empty((3, 4))
+    for k in range(4):
+        step = 1e-6 * max(abs(x[k]), 1.0)
+        up = x.copy()
+        up[k] += step
+        grad[:, k] = (derived(up) - base) / step
+    sds = np.sqrt(np.clip(np.diag(grad @ cov_x @ grad.T), 0.0, None))
+    out = {}
+    for name, value, sd in zip(
+        ("sprung_mass_kg", "cg_to_front_axle_m", "cg_to_rear_axle_m"), base, sds, strict=True
+    ):
+        out[name] = Estimate(
+            value=float(value),
+            sd=float(sd),
+            identifiable=True,
+            nominal=get_value(vehicle, name),
+            interval_95=(float(value - Z_95 * sd), float(value + Z_95 * sd)),
+            source="static",
+            interval_method="delta",
+        )
+    return out
+
+
+def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFrame:
+    """DLC and nRMSE of the identified and the file car per held-out section and wheel.
+
+    Both cars run over the whole drive (7-DOF, ``tyre_model``, lift-off), so that each section
+    starts from the state the car has there. ``dlc`` is the load's standard deviation over the
+    wheel's static load (measured: the standstills'; simulated: the car's own); ``nrmse`` the
+    RMSE over the measured standard deviation, as in the compare stage.
+    """
+    from pipeline.analysis.matched import simulate_matched
+
+    columns = [
+        "section_id",
+        "nominal_speed_kmh",
+        "wheel",
+        "measured_dlc",
+        "identified_dlc",
+        "nominal_dlc",
+        "identified_dlc_relative_error",
+        "nominal_dlc_relative_error",
+        "identified_nrmse",
+        "nominal_nrmse",
+    ]
+    if not held:
+        return pd.DataFrame(columns=columns)
+    loads = {}
+    for label, car in (("identified", identified), ("nominal", nominal)):
+        loads[label] = simulate_matched(
+            car,
+            "full_car",
+            tyre_model,
+            data.time_s,
+            data.road_distance_m,
+            data.profile_distance_m,
+            data.left_height_m,
+            data.right_height_m,
+        ).load_N
+    static_sim = {
+        "identified": identified.static_wheel_load_N,
+        "nominal": nominal.static_wheel_load_N,
+    }
+    rows = []
+    speeds = dict(
+        zip(
+            data.sections["section_id"].astype(int), data.sections["nominal_speed_kmh"], strict=True
+        )
+    )
+    for sid, idx in _section_rows(data.sections, set(held)).items():
+        for k, wheel in enumerate(WHEELS):
+            measured = data.load_N[idx, k]
+            ok = np.isfinite(measured)
+            m = measured[ok]
+            row = {
+                "section_id": sid,
+                "nominal_speed_kmh": float(speeds[sid]),
+                "wheel": wheel,
+                "measured_dlc": float(m.std() / static.wheel_load_N[k]),
+            }
+            for label in ("identified", "nominal"):
+                s = loads[label][idx, k][ok]
+                dlc = float(s.std() / static_sim[label][k])
+                row[f"{label}_dlc"] = dlc
+                row[f"{label}_dlc_relative_error"] = abs(dlc / row["measured_dlc"] - 1.0)
+                row[f"{label}_nrmse"] = float(np.sqrt(np.mean((m - s) ** 2)) / m.std())
+            rows.append(row)
+    return pd.DataFrame(rows, columns=columns)

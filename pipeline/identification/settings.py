@@ -1,0 +1,29 @@
+"""Settings of the ``identify`` stage (``params.yaml`` section ``identification``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class IdentificationSettings:
+    """How the car is identified from its own drive.
+
+    ``train_speeds_kmh``: the speed classes whose sections are used for the fit; every other
+    section with a speed class is held out for validation. ``tyre_models``: the candidate
+    contact models, the one of highest likelihood is kept. ``band_hz``: the frequency band of
+    the fit. ``method``: ``"frequency"`` (Whittle likelihood of the road-to-load DFTs, the one
+    kept) or ``"time"`` (output error of the exact time stepping, a sandwich covariance).
+    ``max_correlation`` and ``max_relative_sd``: a parameter correlated beyond the first with
+    another, or with a relative standard error beyond the second, is not identifiable and is
+    kept at its file value. ``standstill_speed_mps``: below it the car stands (static loads).
+    """
+
+    train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
+    tyre_models: tuple[str, ...] = ("point", "line_static", "cam")
+    band_hz: tuple[float, ...] = (0.5, 20.0)
+    method: str = "frequency"
+    max_correlation: float = 0.95
+    max_relative_sd: float = 0.1
+    standstill_speed_mps: float = 0.3
+    smoothing_bandwidth_hz: float = 1.0

@@ -1,0 +1,163 @@
+"""Static identification from the standstills: wheel loads, total mass, CG along and across.
+
+At rest each wheel carries its share of the weight. The static load of a wheel is the mean of
+its load over every standstill run (speed below ``standstill_speed_mps`` for at least 1 s; the
+start and the end of the drive). Its standard uncertainty combines the disagreement between the
+standstills (a drift the loads stage did not remove, a hysteresis branch) with the calibration's
+own per-sample uncertainty, which does not average out (the same gauge curve at every sample)::
+
+    u^2 = (spread of the standstill means)^2 / n_runs + mean(load_sd)^2 / n_runs_independent
+
+Totals: ``M = sum F / g``; the axle loads ``F_f = F_FL + F_FR``, ``F_r = F_RL + F_RR``; the
+share on the left wheels ``(F_FL + F_RL) / sum F``, which puts the CG ``(share - 1/2) * track``
+left of the centre line (reported; the vehicle file has no lateral CG key).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.schema import GRAVITY_MPS2, WHEELS
+from pipeline.wheel_loads import standstill_mask
+
+
+@dataclass(frozen=True)
+class StaticLoads:
+    """Static wheel loads and what follows from them (SI units, WHEELS order)."""
+
+    wheel_load_N: np.ndarray  # (4,)
+    wheel_load_sd_N: np.ndarray  # (4,)
+    n_runs: int
+    n_samples: int
+    runs: tuple[tuple[int, int], ...] = ()  # (start, stop) rows of each standstill
+    run_load_N: np.ndarray | None = None  # (runs, 4) mean load per standstill
+    warp_correction_N: np.ndarray | None = None  # (4,) removed by :func:`flat_road_loads`
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(self.wheel_load_N.sum() / GRAVITY_MPS2)
+
+    @property
+    def total_mass_sd_kg(self) -> float:
+        return float(np.sqrt(np.sum(self.wheel_load_sd_N**2)) / GRAVITY_MPS2)
+
+    @property
+    def front_axle_N(self) -> float:
+        return float(self.wheel_load_N[0] + self.wheel_load_N[1])
+
+    @property
+    def rear_axle_N(self) -> float:
+        return float(self.wheel_load_N[2] + self.wheel_load_N[3])
+
+    @property
+    def left_fraction(self) -> float:
+        """Share of the weight on the left wheels (FL + RL)."""
+        return float((self.wheel_load_N[0] + self.wheel_load_N[2]) / self.wheel_load_N.sum())
+
+    @property
+    def left_fraction_sd(self) -> float:
+        total = self.wheel_load_N.sum()
+        left = self.left_fraction
+        # d(share)/dF: (1 - share)/total for a left wheel, -share/total for a right one
+        grad = np.array([1 - left, -left, 1 - left, -left]) / total
+        return float(np.sqrt(np.sum((grad * self.wheel_load_sd_N) ** 2)))
+
+
+def static_loads(
+    time_s: np.ndarray,
+    speed_mps: np.ndarray,
+    load_N: np.ndarray,
+    load_sd_N: np.ndarray | None = None,
+    standstill_speed_mps: float = 0.3,
+    source: str = "smoothed loads",
+) -> StaticLoads:
+    """Static wheel loads from the standstills of a drive.
+
+    Parameters
+    ----------
+    time_s, speed_mps : ndarray, shape (n,)
+    load_N : ndarray, shape (n, 4)
+        Wheel loads (WHEELS order), N; non-finite samples are skipped.
+    load_sd_N : ndarray, shape (n, 4), optional
+        Their standard uncertainty (the calibration's), N.
+    standstill_speed_mps : float
+
+    Raises
+    ------
+    InputError
+        When the drive has no standstill of at least 1 s, or a load at rest is not positive.
+    """
+    rest = standstill_mask(time_s, speed_mps, speed_limit_mps=standstill_speed_mps)
+    if not rest.any():
+        raise InputError(
+            source,
+            "speed_mps",
+            f"a standstill (speed below {standstill_speed_mps:g} m/s for 1 s) to weigh the car",
+            "none",
+            "record the drive from rest to rest",
+        )
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], rest.astype(np.int8), [0]])))
+    runs = list(zip(edges[::2], edges[1::2], strict=True))
+    means = np.array([np.nanmean(load_N[a:b], axis=0) for a, b in runs])  # (runs, 4)
+    counts = np.array([np.sum(np.isfinite(load_N[a:b]), axis=0) for a, b in runs])
+    value = np.nansum(means * counts, axis=0) / counts.sum(axis=0)
+    for k, wheel in enumerate(WHEELS):
+        if not np.isfinite(value[k]) or value[k] <= 0:
+            raise InputError(
+                source,
+                f"{wheel}_load_N",
+                "a positive static load at the standstills",
+                f"{value[k]:.1f} N",
+                "check the gauge's sign and calibration",
+            )
+    n_runs = len(runs)
+    spread = means.std(axis=0, ddof=1) if n_runs > 1 else np.zeros(4)
+    calibration = np.zeros(4)
+    if load_sd_N is not None:
+        calibration = np.array(
+            [np.nanmean(load_sd_N[rest, k]) for k in range(load_N.shape[1])], dtype=float
+        )
+        calibration = np.where(np.isfinite(calibration), calibration, 0.0)
+    sd = np.sqrt(spread**2 / max(n_runs, 1) + calibration**2)
+    return StaticLoads(
+        value, sd, n_runs, int(rest.sum()), tuple((int(a), int(b)) for a, b in runs), means
+    )
+
+
+def flat_road_loads(
+    static: StaticLoads, static_gain: np.ndarray, run_height_m: np.ndarray
+) -> StaticLoads:
+    """The static loads the car would have on a flat road.
+
+    A four-wheeled car standing on an uneven road is warped: the road heights under the wheels
+    that no plane contains move load diagonally (``F = F_flat + H(0) w``, ``H(0)`` the static
+    road-to-load gain of the model, which is blind to heave, pitch and roll of the road plane).
+    The vehicle file's static loads are those of a flat road, so the warp at each standstill is
+    removed before the runs are averaged.
+
+    Parameters
+    ----------
+    static : StaticLoads
+    static_gain : ndarray, shape (4, 4)
+        ``H(0)``, N/m.
+    run_height_m : ndarray, shape (runs, 4)
+        Mean effective road height under each wheel at each standstill, m.
+    """
+    if static.run_load_N is None or not len(static.runs):
+        return static
+    warp = run_height_m @ np.asarray(static_gain, dtype=float).T  # (runs, 4)
+    counts = np.array([b - a for a, b in static.runs], dtype=float)
+    correction = (warp * counts[:, None]).sum(axis=0) / counts.sum()
+    value = static.wheel_load_N - correction
+    return StaticLoads(
+        value,
+        static.wheel_load_sd_N,
+        static.n_runs,
+        static.n_samples,
+        static.runs,
+        static.run_load_N - warp,
+        correction,
+    )

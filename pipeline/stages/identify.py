@@ -1,0 +1,72 @@
+"""Stage ``identify``: the car identified from its own drive -> ``processed/identification``.
+
+Reads the smoothed loads, the speed, the sections, the alignment and the profile (the car
+placed on the aligned profile by the distance map, as in the simulate stage) and the drive's
+vehicle file; writes ``<drive>.json`` (parameters with uncertainty, correlation, validation)
+and ``<drive>.yaml`` (the identified car in the format of ``raw/vehicles``).
+"""
+
+from __future__ import annotations
+
+import yaml
+
+from pipeline import schema
+from pipeline.config import PipelineConfig
+from pipeline.identification.core import DriveData, Identification, identify
+from pipeline.identification.output import to_json, to_vehicle_mapping
+from pipeline.identification.settings import IdentificationSettings
+from pipeline.io.atomic import write_json, write_text
+from pipeline.io.drive import read_drive_meta
+from pipeline.io.parquet import read_table
+from pipeline.io.vehicle import read_vehicle
+from pipeline.paths import Paths
+from pipeline.stages.roughness import aligned_profile, matched_distance
+
+
+def drive_data(paths: Paths, drive_id: str, loads: str = "smoothed") -> DriveData:
+    """The inputs of identification for one drive, from ``processed/``."""
+    signals = read_table(
+        paths.table("signals", drive_id), columns=[schema.TIME, schema.SPEED, schema.DISTANCE]
+    )
+    smoothed = read_table(paths.table(loads, drive_id))
+    alignment = read_table(paths.table("alignment", drive_id))
+    profile = aligned_profile(read_table(paths.table("profile", drive_id)), alignment)
+    sections = read_table(paths.table("sections", drive_id))
+    distance = signals[schema.DISTANCE].to_numpy()
+    sd_columns = [schema.load_sd(w) for w in schema.WHEELS]
+    return DriveData(
+        time_s=signals[schema.TIME].to_numpy(),
+        speed_mps=signals[schema.SPEED].to_numpy(),
+        road_distance_m=matched_distance(distance, alignment),
+        load_N=smoothed[[schema.load(w) for w in schema.WHEELS]].to_numpy(),
+        load_sd_N=(
+            smoothed[sd_columns].to_numpy()
+            if all(c in smoothed.columns for c in sd_columns)
+            else None
+        ),
+        profile_distance_m=profile[schema.DISTANCE].to_numpy(),
+        left_height_m=profile[schema.height("left")].to_numpy(),
+        right_height_m=profile[schema.height("right")].to_numpy(),
+        sections=sections,
+    )
+
+
+def identify_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> Identification:
+    """Identify one drive's car (reads, computes, writes nothing)."""
+    meta = read_drive_meta(paths, drive_id)
+    vehicle = read_vehicle(paths, meta.vehicle_id)
+    settings = config.identification or IdentificationSettings()
+    return identify(drive_data(paths, drive_id), vehicle, settings, str(paths.params))
+
+
+def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
+    """Run stage ``identify`` for one drive."""
+    result = identify_drive(config, paths, drive_id)
+    write_json(paths.identification_json(drive_id), to_json(result, drive_id))
+    write_text(
+        paths.identification_yaml(drive_id),
+        "# Identified from drive "
+        + drive_id
+        + " by `python -m pipeline identify`\n"
+        + yaml.safe_dump(to_vehicle_mapping(result, drive_id), sort_keys=False),
+    )

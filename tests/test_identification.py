@@ -1,0 +1,342 @@
+"""Vehicle identification against known truth: an independent 7-DOF generator (scipy.signal.lsim,
+matrices written here, coloured noise) and the pipeline's synthetic truth car."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.signal
+
+from pipeline.identification.core import DriveData, identify
+from pipeline.identification.frequency import fit_frequency, section_spectra
+from pipeline.identification.model import (
+    DYNAMIC_NAMES,
+    ParameterSpace,
+    StaticAxleLoads,
+    frequency_response,
+    get_value,
+    set_values,
+    with_static_loads,
+)
+from pipeline.identification.output import to_json, to_vehicle_mapping
+from pipeline.identification.settings import IdentificationSettings
+from pipeline.identification.static import flat_road_loads, static_loads
+from pipeline.io.vehicle import read_vehicle_file
+from pipeline.vehicle.full_car import full_car_model
+from pipeline.vehicle.modal import frequency_response as modal_frequency_response
+from pipeline.vehicle.parameters import VehicleParameters
+
+ROOT = Path(__file__).resolve().parents[1]
+G = 9.80665
+NOMINAL = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
+
+
+# --------------------------------------------------------------------- independent generator
+def _matrices(v: VehicleParameters):
+    """M, C, K and the tyre input matrices of a 7-DOF car, written out here (not the pipeline's).
+
+    q = [z, phi, theta, zu_FL, zu_FR, zu_RL, zu_RR]; corner i of the body moves by
+    z + y_i phi - x_i theta (phi lifts the left side, theta lowers the front).
+    """
+    a, b = v.cg_to_front_axle_m, v.cg_to_rear_axle_m
+    tf, tr = v.front.half_track_m, v.rear.half_track_m
+    xs = [a, a, -b, -b]
+    ys = [tf, -tf, tr, -tr]
+    axles = [v.front, v.front, v.rear, v.rear]
+    m = np.diag(
+        [v.sprung_mass_kg, v.roll_inertia_kg_m2, v.pitch_inertia_kg_m2]
+        + [x.unsprung_mass_kg for x in axles]
+    )
+    k = np.zeros((7, 7))
+    c = np.zeros((7, 7))
+    for i in range(4):
+        e = np.zeros(7)
+        e[0], e[1], e[2], e[3 + i] = 1.0, ys[i], -xs[i], -1.0  # suspension deflection
+        k += axles[i].suspension_stiffness_N_per_m * np.outer(e, e)
+        c += axles[i].suspension_damping_Ns_per_m * np.outer(e, e)
+        k[3 + i, 3 + i] += axles[i].tyre_stiffness_N_per_m
+        c[3 + i, 3 + i] += axles[i].tyre_damping_Ns_per_m
+    kt = np.array([x.tyre_stiffness_N_per_m for x in axles])
+    ct = np.array([x.tyre_damping_Ns_per_m for x in axles])
+    return m, c, k, kt, ct
+
+
+def lsim_loads(v: VehicleParameters, t: np.ndarray, w: np.ndarray, wdot: np.ndarray) -> np.ndarray:
+    """Dynamic tyre forces (n, 4) of ``v`` on road heights ``w`` by scipy.signal.lsim."""
+    m, c, k, kt, ct = _matrices(v)
+    mi = np.linalg.inv(m)
+    a = np.zeros((14, 14))
+    a[:7, 7:] = np.eye(7)
+    a[7:, :7] = -mi @ k
+    a[7:, 7:] = -mi @ c
+    bq = np.zeros((7, 8))
+    bq[3:, :4] = np.diag(kt)
+    bq[3:, 4:] = np.diag(ct)
+    b = np.zeros((14, 8))
+    b[7:] = mi @ bq
+    cm = np.zeros((4, 14))
+    cm[:, 3:7] = -np.diag(kt)
+    cm[:, 10:14] = -np.diag(ct)
+    d = np.hstack([np.diag(kt), np.diag(ct)])
+    _, y, _ = scipy.signal.lsim((a, b, cm, d), np.hstack([w, wdot]), t)
+    return y
+
+
+def random_road(rng, t: np.ndarray, speed: float, wheelbase: float) -> tuple[np.ndarray, ...]:
+    """Per-wheel heights: two correlated tracks of a 1/f^2-like road (integrated white noise,
+    band-passed 0.3-40 Hz so that the grid resolves it), the rear wheels the front's heights
+    ``wheelbase / speed`` later."""
+    dt = t[1] - t[0]
+    n_extra = int(np.ceil(wheelbase / speed / dt)) + 2
+    n = len(t) + n_extra
+    common = np.cumsum(rng.standard_normal(n)) * 1e-4
+    diff = np.cumsum(rng.standard_normal(n)) * 0.5e-4
+    sos = scipy.signal.butter(4, [0.3, 40.0], btype="bandpass", fs=1 / dt, output="sos")
+    left = scipy.signal.sosfiltfilt(sos, common + diff)
+    right = scipy.signal.sosfiltfilt(sos, common - diff)
+    delay = wheelbase / speed
+    tt = np.arange(n) * dt
+    front = tt[n_extra:]
+    heights = np.column_stack(
+        [
+            np.interp(front, tt, left),
+            np.interp(front, tt, right),
+            np.interp(front - delay, tt, left),
+            np.interp(front - delay, tt, right),
+        ]
+    )
+    rates = np.gradient(heights, dt, axis=0)
+    return heights, rates
+
+
+def ar1_noise(rng, n: int, sd: float, rho: float = 0.9) -> np.ndarray:
+    e = rng.standard_normal((n, 4)) * sd * np.sqrt(1 - rho**2)
+    return scipy.signal.lfilter([1.0], [1.0, -rho], e, axis=0)
+
+
+def truth_car(rng) -> VehicleParameters:
+    values = {n: get_value(NOMINAL, n) * float(np.exp(rng.normal(0, 0.08))) for n in DYNAMIC_NAMES}
+    return set_values(NOMINAL, values)
+
+
+def independent_case(seed: int, duration_s: float = 90.0, noise_sd_N: float = 20.0):
+    """(truth car, fit, space) on one independently generated drive at 60 km/h."""
+    rng = np.random.default_rng(seed)
+    truth = truth_car(rng)
+    # simulated at 1 kHz (lsim holds the input linear between samples: exact enough there),
+    # then every fifth sample: the loads at 200 Hz
+    fs = 200.0
+    t = np.arange(0.0, duration_s, 1 / 1000.0)
+    w, wdot = random_road(rng, t, 60 / 3.6, truth.wheelbase_m)
+    y = lsim_loads(truth, t, w, wdot)[::5]
+    w = w[::5]
+    y = y + ar1_noise(rng, len(y), noise_sd_N)
+    static = truth.static_wheel_load_N
+    axle = StaticAxleLoads(static[0] + static[1], static[2] + static[3])
+    free = tuple(n for n in DYNAMIC_NAMES if "tyre_damping" not in n)
+    fixed = {n: get_value(truth, n) for n in DYNAMIC_NAMES if n not in free}
+    space = ParameterSpace(with_static_loads(NOMINAL, axle), axle, free, fixed)
+    fit = fit_frequency(space, [section_spectra(0, fs, y, w, (0.5, 20.0))])
+    return truth, fit, space
+
+
+# --------------------------------------------------------------------- model
+def test_frequency_response_matches_a_direct_solve():
+    f = np.array([0.3, 1.2, 5.0, 12.0, 19.0])
+    ours = frequency_response(NOMINAL, f)
+    reference = modal_frequency_response(full_car_model(NOMINAL), f).tyre_force_N_per_m
+    assert np.allclose(ours, reference, rtol=1e-9, atol=1e-6 * np.abs(reference).max())
+
+
+def test_static_loads_give_mass_and_cg():
+    static = NOMINAL.static_wheel_load_N
+    axle = StaticAxleLoads(static[0] + static[1], static[2] + static[3])
+    car = with_static_loads(set_values(NOMINAL, {"sprung_mass_kg": 1.0}), axle)
+    assert car.sprung_mass_kg == pytest.approx(NOMINAL.sprung_mass_kg, rel=1e-12)
+    assert car.cg_to_front_axle_m == pytest.approx(NOMINAL.cg_to_front_axle_m, rel=1e-12)
+    with pytest.raises(ValueError):
+        with_static_loads(NOMINAL, StaticAxleLoads(100.0, 100.0))  # less than the unsprung
+
+
+def test_standstill_warp_is_removed():
+    rng = np.random.default_rng(4)
+    n = 2000
+    time = np.arange(n) * 0.01
+    speed = np.where((time < 5) | (time > 15), 0.0, 10.0)
+    gain = frequency_response(NOMINAL, np.zeros(1))[0].real
+    flat = NOMINAL.static_wheel_load_N
+    heights = {0: np.array([0.01, -0.004, 0.002, 0.0]), 1: np.array([-0.003, 0.006, 0.0, 0.002])}
+    loads = np.tile(flat, (n, 1)) + rng.normal(0, 2.0, (n, 4))
+    first, last = time < 5, time > 15
+    loads[first] += gain @ heights[0]
+    loads[last] += gain @ heights[1]
+    static = static_loads(time, speed, loads)
+    assert np.abs(static.wheel_load_N / flat - 1).max() > 0.003  # warped: off by > 0.3 %
+    corrected = flat_road_loads(static, gain, np.array([heights[0], heights[1]]))
+    assert np.abs(corrected.wheel_load_N / flat - 1).max() < 1e-3
+    # a road plane (heave, pitch, roll) moves no load
+    x = np.array([1.0, 1.0, -1.0, -1.0]) * np.array(
+        [NOMINAL.cg_to_front_axle_m] * 2 + [NOMINAL.cg_to_rear_axle_m] * 2
+    )
+    y = np.array([NOMINAL.front.half_track_m, -NOMINAL.front.half_track_m] * 1 + [0.0, 0.0])
+    y[2:] = [NOMINAL.rear.half_track_m, -NOMINAL.rear.half_track_m]
+    plane = 0.02 + 0.01 * y + 0.005 * x  # heave, roll and pitch of the road plane
+    assert np.abs(gain @ plane).max() < 1e-6 * np.abs(gain).max()
+
+
+# --------------------------------------------------------------------- independent generator
+@pytest.mark.parametrize("seed", [11, 12])
+def test_independent_generator_parameters_within_tolerance(seed):
+    truth, fit, space = independent_case(seed)
+    found = space.vehicle(fit.theta)
+    for name in space.free:
+        error = get_value(found, name) / get_value(truth, name) - 1
+        tolerance = 0.10 if "damping" in name else 0.05
+        assert abs(error) < tolerance, (name, error)
+
+
+@pytest.mark.slow
+def test_independent_generator_intervals_cover_the_truth():
+    covered, total = {}, 0
+    for seed in range(100, 120):
+        truth, fit, space = independent_case(seed)
+        se = np.sqrt(np.diag(fit.covariance()))
+        for j, name in enumerate(space.free):
+            true_theta = np.log(get_value(truth, name) / get_value(space.reference, name))
+            covered.setdefault(name, []).append(abs(fit.theta[j] - true_theta) <= 1.96 * se[j])
+        total += 1
+    for name, hits in covered.items():
+        share = np.mean(hits)
+        assert 0.85 <= share <= 1.0, (name, share)
+    assert 0.90 <= np.mean([np.mean(h) for h in covered.values()]) <= 0.99
+
+
+# --------------------------------------------------------------------- the synthetic truth car
+def _synthetic(
+    road_class: str,
+    seed: int,
+    speeds=(40.0, 60.0, 80.0),
+    length=600.0,
+    noise=60.0,
+):
+    """DriveData of a pipeline-synth drive: its truth loads plus white noise (``noise`` N, the
+    size of the calibrated loads' error on a gauge with hysteresis), its profile as a survey
+    would give it (every 0.1 m, 0.2 mm noise), its own distance (the alignment's errors left
+    out), sections of the speed plan."""
+    from pipeline.synth.drive import DriveSpec, synthesize_drive
+
+    spec = DriveSpec(
+        drive_id="t", road_class=road_class, seed=seed, speeds_kmh=speeds, section_length_m=length
+    )
+    truth = synthesize_drive(spec, NOMINAL).truth
+    rng = np.random.default_rng(seed)
+    d = truth.distance_m
+    edges = [np.searchsorted(d, k * length) for k in range(len(speeds) + 1)]
+    edges[-1] = len(d)
+    sections = pd.DataFrame(
+        {
+            "section_id": np.arange(len(speeds)),
+            "start_index": edges[:-1],
+            "end_index": edges[1:],
+            "nominal_speed_kmh": list(speeds),
+        }
+    )
+    survey = slice(None, None, 2)  # the generator's 0.05 m grid
+    tracks = {
+        k: v[survey] + rng.normal(0, 0.2e-3, v[survey].shape) for k, v in truth.profile_m.items()
+    }
+    data = DriveData(
+        time_s=truth.time_s,
+        speed_mps=truth.speed_mps,
+        road_distance_m=d,
+        load_N=truth.load_N + rng.normal(0, noise, truth.load_N.shape),
+        load_sd_N=None,
+        profile_distance_m=truth.profile_distance_m[survey],
+        left_height_m=tracks["left"],
+        right_height_m=tracks["right"],
+        sections=sections,
+    )
+    return truth, data
+
+
+@pytest.fixture(scope="module")
+def synthetic_b():
+    truth, data = _synthetic("B", 5)
+    result = identify(data, NOMINAL, IdentificationSettings(tyre_models=("point", "line_static")))
+    return truth, result
+
+
+def test_synthetic_truth_car_is_found(synthetic_b):
+    truth, result = synthetic_b
+    car = truth.vehicle
+    assert result.tyre_model == "line_static"  # the generator's contact model
+    assert abs(result.static.total_mass_kg / car.total_mass_kg - 1) < 0.01
+    assert np.abs(result.static.wheel_load_N / truth.static_load_N - 1).max() < 0.01
+    for name, e in result.estimates.items():
+        if not e.identifiable or e.source != "dynamic":
+            continue
+        error = e.value / get_value(car, name) - 1
+        if "stiffness" in name:
+            assert abs(error) < 0.05, (name, error)
+        if "suspension_damping" in name:
+            assert abs(error) < 0.10, (name, error)
+    validation = result.validation
+    assert (validation["identified_dlc_relative_error"] < 0.05).all()
+    assert validation["identified_nrmse"].mean() <= 0.5 * validation["nominal_nrmse"].mean()
+
+
+def test_json_shape_and_vehicle_file(synthetic_b):
+    _, result = synthetic_b
+    payload = to_json(result, "t")
+    assert payload["drive_id"] == "t" and payload["tyre_model"] == result.tyre_model
+    vehicle = payload["vehicle"]
+    for key in ("sprung_mass_kg", "roll_inertia_kg_m2", "cg_to_front_axle_m"):
+        assert set(vehicle[key]) >= {"value", "sd", "identifiable"}
+    for axle in ("front", "rear"):
+        leaves = vehicle["axles"][axle]
+        assert len(leaves) == 8  # every leaf of the file
+        assert leaves["half_track_m"]["identifiable"] is False
+        assert leaves["half_track_m"]["value"] == NOMINAL.axle(axle).half_track_m
+    names = payload["correlation"]["names"]
+    matrix = np.array(payload["correlation"]["matrix"])
+    assert matrix.shape == (len(names), len(names))
+    assert np.allclose(np.diag(matrix), 1.0)
+    v = payload["validation"]
+    assert v["sections"] == [1]
+    assert v["dlc_relative_error"]["identified"] < v["dlc_relative_error"]["nominal"]
+    car = VehicleParameters.from_mapping(to_vehicle_mapping(result, "t"), "identified")
+    assert car.total_mass_kg == pytest.approx(result.static.total_mass_kg, rel=1e-9)
+
+
+def test_flat_road_leaves_a_parameter_undetermined():
+    # 200 m at 40 km/h on a class A road: the tyre dampings' 95 % intervals exceed +-20 %
+    _, data = _synthetic("A", 6, speeds=(40.0,), length=200.0)
+    settings = IdentificationSettings(train_speeds_kmh=(40.0,), tyre_models=("line_static",))
+    result = identify(data, NOMINAL, settings)
+    missing = [n for n in DYNAMIC_NAMES if not result.estimates[n].identifiable]
+    assert missing
+    for name in missing:
+        e = result.estimates[name]
+        assert e.value == get_value(NOMINAL, name) and e.sd is None and e.reason
+    assert not set(missing) & set(result.correlation_names)
+
+
+def test_no_training_section_is_a_user_error():
+    from pipeline.errors import InputError
+
+    _, data = _synthetic("B", 7, speeds=(40.0,), length=200.0)
+    with pytest.raises(InputError, match="train_speeds_kmh"):
+        identify(data, NOMINAL, IdentificationSettings(train_speeds_kmh=(120.0,)))
+
+
+def test_estimates_are_dataclass_complete(synthetic_b):
+    _, result = synthetic_b
+    assert {f.name for f in dataclasses.fields(result.estimates["sprung_mass_kg"])} >= {
+        "value",
+        "sd",
+        "identifiable",
+    }
