@@ -167,6 +167,57 @@ def refined_profile(data: DriveData) -> DriveData:
     return replace(data, profile_distance_m=fine, left_height_m=left, right_height_m=right)
 
 
+def refine_positions(
+    data: DriveData,
+    vehicle: VehicleParameters,
+    tyre_model: str,
+    rows_by_section: dict[int, np.ndarray],
+    band: tuple[float, float],
+    window_s: float = 4.0,
+) -> DriveData:
+    """``data`` with the car's position on the profile corrected per ``window_s`` window.
+
+    The distance map of the segment stage leaves the car a few centimetres off on the profile
+    (nodes every 250 m, straight between them); at 40 km/h 3 cm are a 3 ms delay, which the
+    fit would read as a softer tyre (about -6 % on the sample drives). Per window the measured
+    dynamic load is regressed on the simulated one and its time derivative,
+    ``y = g s - g tau s'`` (all wheels), the delay ``tau`` turned into a position error
+    ``v tau`` and removed, linearly interpolated between window centres. Rows outside
+    ``rows_by_section`` are unchanged.
+    """
+    from pipeline.identification.timedomain import band_pass
+    from pipeline.vehicle.full_car import full_car_model
+    from pipeline.vehicle.integrate import simulate_inputs
+
+    dt = float(np.median(np.diff(data.time_s)))
+    model = full_car_model(vehicle)
+    distance = np.array(data.road_distance_m, dtype=float)
+    window = max(8, round(window_s / dt))
+    for rows in rows_by_section.values():
+        road = effective_heights(data, vehicle, tyre_model, rows)
+        response = simulate_inputs(model, dt, road, lift_off=False, accelerations=False)
+        sim = band_pass(response.contact_force_N, dt, band)
+        meas = band_pass(_filled(data.load_N[rows]), dt, band)
+        rate = np.gradient(sim, dt, axis=0)
+        centres, shifts = [], []
+        for start in range(window, len(rows) - window + 1, window):  # first window: transient
+            seg = slice(start, start + window)
+            speed = float(np.mean(data.speed_mps[rows][seg]))
+            if speed < 2.0:
+                continue
+            design = np.column_stack([sim[seg].ravel(), rate[seg].ravel()])
+            coef, *_ = np.linalg.lstsq(design, meas[seg].ravel(), rcond=None)
+            if coef[0] <= 0.1:
+                continue
+            tau = -coef[1] / coef[0]
+            centres.append(start + window // 2)
+            shifts.append(speed * tau)
+        if centres:
+            error = np.interp(np.arange(len(rows)), centres, shifts)
+            distance[rows] = distance[rows] - error
+    return replace(data, road_distance_m=distance)
+
+
 def _section_rows(sections: pd.DataFrame, ids) -> dict[int, np.ndarray]:
     out = {}
     for row in sections.itertuples(index=False):
@@ -260,17 +311,21 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
     profile ``min_{others} 2 (C - C_min) / s^2`` reaches the chi-square(1) 95 % quantile.
     """
     scale = fit.scale
+    delays = fit.delay_s if len(fit.delay_s) else None
     theta_hat = fit.theta
     p = len(theta_hat)
     dof = max(len(fit.residual) - p, 1)
     s2 = float(fit.residual @ fit.residual) / dof
 
     def cost(theta):
-        r = freq._whitened(freq._errors(space, theta, spectra), scale)
+        r = freq._whitened(freq._errors(space, theta, spectra, delays), scale)
         return 0.5 * float(r @ r)
 
     c_min = cost(theta_hat)
     cov = fit.covariance()
+    # the likelihood ratio is on the information's scale; the interval on the sandwich's
+    inflation = float(cov[j, j] / fit.covariance("information")[j, j])
+    level_95 = CHI2_95 * inflation
     others = [k for k in range(p) if k != j]
 
     def profile(value: float) -> float:
@@ -284,7 +339,7 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
             t = np.empty(p)
             t[j] = value
             t[others] = sub
-            return freq._whitened(freq._errors(space, t, spectra), scale)
+            return freq._whitened(freq._errors(space, t, spectra, delays), scale)
 
         res = scipy.optimize.least_squares(
             fun,
@@ -299,7 +354,7 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
     quadratic = True
     for sign in (-1.0, 1.0):
         end = theta_hat[j] + sign * Z_95 * se
-        ratio = profile(end) / CHI2_95
+        ratio = profile(end) / level_95
         ends.append((end, ratio))
         if not 0.7 < ratio < 1.4:
             quadratic = False
@@ -314,14 +369,14 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
         while level < 1.0 and steps < 6 and abs(hi) < freq.THETA_BOUND:
             lo, hi = hi, theta_hat[j] + sign * 2.0 * abs(hi - theta_hat[j])
             hi = float(np.clip(hi, -freq.THETA_BOUND, freq.THETA_BOUND))
-            level = profile(hi) / CHI2_95
+            level = profile(hi) / level_95
             steps += 1
         if level < 1.0:
             out.append(hi)
             continue
         for _ in range(8):
             mid = 0.5 * (lo + hi)
-            if profile(mid) / CHI2_95 < 1.0:
+            if profile(mid) / level_95 < 1.0:
                 lo = mid
             else:
                 hi = mid
@@ -377,12 +432,21 @@ def identify(
 
     # 2. contact model by likelihood, all dynamic parameters free
     space = ParameterSpace(reference, axle_loads, DYNAMIC_NAMES, {})
+    # the car's position on the profile, refined with a first fit (two rounds)
+    first = settings.tyre_models[0]
+    theta = np.zeros(len(DYNAMIC_NAMES))
+    for _ in range(2):
+        spectra = _spectra(data, reference, first, rows, band)
+        theta = freq.fit_frequency(
+            space, spectra, theta0=theta, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
+        ).theta
+        data = refine_positions(data, space.vehicle(theta), first, rows, band)
     fits, spectra_by_model = {}, {}
     for tyre_model in settings.tyre_models:
         spectra = _spectra(data, reference, tyre_model, rows, band)
         spectra_by_model[tyre_model] = spectra
         fits[tyre_model] = freq.fit_frequency(
-            space, spectra, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
+            space, spectra, theta0=theta, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
         )
     log_l = {m: float(f.log_likelihood) for m, f in fits.items()}
     tyre_model = max(log_l, key=log_l.get)

@@ -20,17 +20,21 @@ finite-difference sensitivities) over the log ratios of :class:`ParameterSpace`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.ndimage
 import scipy.optimize
 import scipy.signal
 
-from pipeline.identification.model import ParameterSpace, frequency_response
+from pipeline.identification.model import ParameterSpace, predicted_load
 
 #: Bounds of the log ratios: a parameter may move by a factor of e^2 ~ 7.4 from its file value.
 THETA_BOUND = 2.0
+#: Width of the frequency bands whose scores are summed in the sandwich covariance, Hz.
+BAND_HZ = 0.5
+#: Largest section delay fitted, ms (10 cm at 40 km/h).
+MAX_DELAY_MS = 30.0
 
 
 @dataclass(frozen=True)
@@ -120,21 +124,49 @@ class FrequencyFit:
     residual_power: list[np.ndarray]
     n_evaluations: int
     success: bool
+    delay_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    groups: np.ndarray | None = None  # (m,) band of each residual, for the sandwich
 
-    def covariance(self) -> np.ndarray:
-        """``s^2 (J^T J)^-1`` of the log ratios, ``s^2`` the whitened residual variance."""
+    def covariance(self, kind: str = "sandwich") -> np.ndarray:
+        """Covariance of the log ratios (the block of the vehicle parameters: the section
+        delays are marginalised).
+
+        ``"information"``: ``s^2 (J^T J)^-1``, ``s^2`` the whitened residual variance; right
+        when the residuals are the noise whose spectrum weighted them. ``"sandwich"``
+        (default): ``B^-1 Omega B^-1`` with ``B = J^T J`` and ``Omega = sum_g s_g s_g^T`` over
+        the scores ``s_g = J_g^T r_g`` summed within each band ``g`` of :data:`BAND_HZ` of each
+        section, times ``G / (G - P)``: model error (a contact model, a gauge, the profile)
+        is smooth in frequency, so residuals within a band are correlated and the
+        information alone would be far too confident.
+        """
         jac = self.jacobian
-        dof = max(len(self.residual) - jac.shape[1], 1)
-        s2 = float(self.residual @ self.residual) / dof
-        return s2 * np.linalg.pinv(jac.T @ jac)
+        p = len(self.theta)
+        bread = np.linalg.pinv(jac.T @ jac)
+        if kind == "information" or self.groups is None:
+            dof = max(len(self.residual) - jac.shape[1], 1)
+            s2 = float(self.residual @ self.residual) / dof
+            return (s2 * bread)[:p, :p]
+        scores = jac * self.residual[:, None]
+        n_groups = int(self.groups.max()) + 1
+        summed = np.zeros((n_groups, jac.shape[1]))
+        np.add.at(summed, self.groups, scores)
+        meat = summed.T @ summed * n_groups / max(n_groups - jac.shape[1], 1)
+        return (bread @ meat @ bread)[:p, :p]
 
 
-def _errors(space: ParameterSpace, theta: np.ndarray, spectra: list[SectionSpectra]):
+def _errors(
+    space: ParameterSpace,
+    theta: np.ndarray,
+    spectra: list[SectionSpectra],
+    delays_s: np.ndarray | None = None,
+):
     vehicle = space.vehicle(theta)
     out = []
-    for s in spectra:
-        h = frequency_response(vehicle, s.frequency_hz)
-        out.append(s.load - np.einsum("fij,fj->fi", h, s.road))
+    for k, s in enumerate(spectra):
+        road = s.road
+        if delays_s is not None:
+            road = road * np.exp(-2j * np.pi * s.frequency_hz * delays_s[k])[:, None]
+        out.append(s.load - predicted_load(vehicle, s.frequency_hz, road))
     return out
 
 
@@ -159,6 +191,7 @@ def fit_frequency(
     theta0: np.ndarray | None = None,
     smoothing_bandwidth_hz: float = 1.0,
     rounds: int = 3,
+    delays: bool = True,
 ) -> FrequencyFit:
     """Maximise the Whittle likelihood over ``space.free`` (see the module docstring).
 
@@ -173,9 +206,19 @@ def fit_frequency(
         Width of the moving average that estimates the noise spectrum, Hz.
     rounds : int
         Fits with a re-estimated noise spectrum.
+    delays : bool
+        Fit a time delay per section (the residual position error of the alignment).
     """
     p = len(space.free)
     theta = np.zeros(p) if theta0 is None else np.asarray(theta0, dtype=float).copy()
+    # one delay per section (ms in the fit vector): what the car's position on the profile is
+    # still off by after the alignment, a nuisance parameter marginalised in the covariance
+    theta = np.concatenate([theta, np.zeros(len(spectra) if delays else 0)])
+
+    def split(full: np.ndarray):
+        return full[:p], (full[p:] * 1e-3 if delays else None)
+
+    bounds = np.concatenate([np.full(p, THETA_BOUND), np.full(len(theta) - p, MAX_DELAY_MS)])
     # first round: a flat noise spectrum per section and wheel, scaled to the loads
     scale = [
         np.broadcast_to(np.sqrt(np.mean(np.abs(s.load) ** 2, axis=0) / 2.0), s.load.shape)
@@ -187,13 +230,14 @@ def fit_frequency(
         current = list(scale)
 
         def fun(t: np.ndarray, current=current) -> np.ndarray:
-            return _whitened(_errors(space, t, spectra), current)
+            vehicle_theta, delay = split(t)
+            return _whitened(_errors(space, vehicle_theta, spectra, delay), current)
 
-        if p:
+        if len(theta):
             result = scipy.optimize.least_squares(
                 fun,
                 theta,
-                bounds=(-THETA_BOUND, THETA_BOUND),
+                bounds=(-bounds, bounds),
                 x_scale=1.0,
                 diff_step=1e-5,
                 xtol=1e-10,
@@ -202,16 +246,16 @@ def fit_frequency(
             )
             theta = result.x
             evaluations += result.nfev
-        errors = _errors(space, theta, spectra)
+        errors = _errors(space, split(theta)[0], spectra, split(theta)[1])
         noise = [
             _smoothed_power(e, round(smoothing_bandwidth_hz * s.n_samples / s.sample_rate_hz))
             for e, s in zip(errors, spectra, strict=True)
         ]
         scale = [np.sqrt(n / 2.0) for n in noise]
     # the covariance is that of the last fit's weights; the likelihood uses the final spectrum
-    errors = _errors(space, theta, spectra)
-    if p:
-        jac = _jacobian(lambda t: _whitened(_errors(space, t, spectra), current), theta)
+    errors = _errors(space, split(theta)[0], spectra, split(theta)[1])
+    if len(theta):
+        jac = _jacobian(lambda t: fun(t, current), theta)
         residual = _whitened(errors, current)
     else:
         jac, residual = np.zeros((0, 0)), _whitened(errors, current)
@@ -226,8 +270,9 @@ def fit_frequency(
         np.mean(np.abs(e) ** 2, axis=0) / np.mean(np.abs(s.load) ** 2, axis=0)
         for e, s in zip(errors, spectra, strict=True)
     ]
+    vehicle_theta, delay = split(theta)
     return FrequencyFit(
-        theta=theta,
+        theta=vehicle_theta,
         jacobian=jac,
         residual=residual,
         noise_psd=noise,
@@ -236,7 +281,20 @@ def fit_frequency(
         residual_power=share,
         n_evaluations=evaluations,
         success=bool(result.success) if result is not None else True,
+        delay_s=np.zeros(0) if delay is None else delay,
+        groups=_groups(spectra),
     )
+
+
+def _groups(spectra: list[SectionSpectra]) -> np.ndarray:
+    """Band index of each whitened residual (the layout of :func:`_whitened`)."""
+    parts, offset = [], 0
+    for s in spectra:
+        band = np.floor((s.frequency_hz - s.frequency_hz[0]) / BAND_HZ).astype(int)
+        ids = np.repeat(band + offset, s.load.shape[1])
+        parts += [ids, ids]
+        offset += int(band.max()) + 1
+    return np.concatenate(parts)
 
 
 def _jacobian(fun, theta: np.ndarray, step: float = 1e-5) -> np.ndarray:

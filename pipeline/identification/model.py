@@ -131,6 +131,27 @@ class ParameterSpace:
         return with_static_loads(set_values(self.reference, values), self.axle_loads)
 
 
+def _modal_parts(vehicle: VehicleParameters):
+    model = full_car_model(vehicle)
+    a, b = model.state_space()
+    cf, df = model.force_output()
+    nw = model.n_wheels
+    lam, v = np.linalg.eig(a)
+    v_inv = np.linalg.inv(v)
+    return lam, cf @ v, v_inv @ b[:, :nw], v_inv @ b[:, nw : 2 * nw], df[:, :nw], df[:, nw:-1]
+
+
+def predicted_load(
+    vehicle: VehicleParameters, frequency_hz: np.ndarray, road: np.ndarray
+) -> np.ndarray:
+    """``H(f) W(f)`` for road spectra ``road`` (nf, 4): the load spectra (nf, 4), without
+    forming ``H`` (``O(nf n)`` per call; see :func:`frequency_response`)."""
+    lam, p, q0, q1, d0, d1 = _modal_parts(vehicle)
+    iw = 2j * np.pi * np.asarray(frequency_hz, dtype=float)[:, None]
+    modal = (road @ q0.T + iw * (road @ q1.T)) / (iw - lam[None, :])  # (nf, n)
+    return modal @ p.T + road @ d0.T + iw * (road @ d1.T)
+
+
 def frequency_response(vehicle: VehicleParameters, frequency_hz: np.ndarray) -> np.ndarray:
     """Road-to-load frequency response of the 7-DOF model, shape (nf, 4, 4).
 

@@ -6,7 +6,7 @@ start and the end of the drive). Its standard uncertainty combines the disagreem
 standstills (a drift the loads stage did not remove, a hysteresis branch) with the calibration's
 own per-sample uncertainty, which does not average out (the same gauge curve at every sample)::
 
-    u^2 = (spread of the standstill means)^2 / n_runs + mean(load_sd)^2 / n_runs_independent
+    u^2 = (sd of the standstill means)^2 / n_runs + mean(load_sd at rest)^2
 
 Totals: ``M = sum F / g``; the axle loads ``F_f = F_FL + F_FR``, ``F_r = F_RL + F_RR``; the
 share on the left wheels ``(F_FL + F_RL) / sum F``, which puts the CG ``(share - 1/2) * track``
