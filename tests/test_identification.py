@@ -19,12 +19,14 @@ from pipeline.identification.model import (
     StaticAxleLoads,
     frequency_response,
     get_value,
+    predicted_load,
     set_values,
     with_static_loads,
 )
 from pipeline.identification.output import to_json, to_vehicle_mapping
 from pipeline.identification.settings import IdentificationSettings
 from pipeline.identification.static import flat_road_loads, static_loads
+from pipeline.identification.timedomain import SectionRecord, band_pass, fit_time
 from pipeline.io.vehicle import read_vehicle_file
 from pipeline.vehicle.full_car import full_car_model
 from pipeline.vehicle.modal import frequency_response as modal_frequency_response
@@ -141,7 +143,7 @@ def independent_case(seed: int, duration_s: float = 90.0, noise_sd_N: float = 20
     fixed = {n: get_value(truth, n) for n in DYNAMIC_NAMES if n not in free}
     space = ParameterSpace(with_static_loads(NOMINAL, axle), axle, free, fixed)
     fit = fit_frequency(space, [section_spectra(0, fs, y, w, (0.5, 20.0))])
-    return truth, fit, space
+    return truth, fit, space, (y, w)
 
 
 # --------------------------------------------------------------------- model
@@ -191,7 +193,7 @@ def test_standstill_warp_is_removed():
 # --------------------------------------------------------------------- independent generator
 @pytest.mark.parametrize("seed", [11, 12])
 def test_independent_generator_parameters_within_tolerance(seed):
-    truth, fit, space = independent_case(seed)
+    truth, fit, space, _ = independent_case(seed)
     found = space.vehicle(fit.theta)
     for name in space.free:
         error = get_value(found, name) / get_value(truth, name) - 1
@@ -203,7 +205,7 @@ def test_independent_generator_parameters_within_tolerance(seed):
 def test_independent_generator_intervals_cover_the_truth():
     covered, total = {}, 0
     for seed in range(100, 120):
-        truth, fit, space = independent_case(seed)
+        truth, fit, space, _ = independent_case(seed)
         se = np.sqrt(np.diag(fit.covariance()))
         for j, name in enumerate(space.free):
             true_theta = np.log(get_value(truth, name) / get_value(space.reference, name))
@@ -213,6 +215,40 @@ def test_independent_generator_intervals_cover_the_truth():
         share = np.mean(hits)
         assert 0.85 <= share <= 1.0, (name, share)
     assert 0.90 <= np.mean([np.mean(h) for h in covered.values()]) <= 0.99
+
+
+def test_predicted_load_equals_the_response_matrix_times_the_road():
+    rng = np.random.default_rng(3)
+    f = np.linspace(0.5, 20.0, 50)
+    road = rng.standard_normal((50, 4)) + 1j * rng.standard_normal((50, 4))
+    direct = np.einsum("fij,fj->fi", frequency_response(NOMINAL, f), road)
+    assert np.allclose(predicted_load(NOMINAL, f, road), direct, rtol=1e-10, atol=1e-6)
+
+
+def test_time_domain_output_error_agrees_with_the_whittle_fit():
+    """The second estimator: exact time stepping, band-passed output error, Newey-West
+    sandwich. Both find the truth; the Whittle fit is kept (faster, exact continuous model,
+    coloured-noise weighting), the two agree within their uncertainty."""
+    truth, fit, space, (y, w) = independent_case(21, duration_s=40.0)
+    band = (0.5, 20.0)
+    record = SectionRecord(band_pass(y, 1 / 200.0, band), w, 1 / 200.0, 0)
+    time_fit = fit_time(space, [record], band, theta0=fit.theta)
+    se_f = np.sqrt(np.diag(fit.covariance()))
+    se_t = np.sqrt(np.diag(time_fit.covariance))
+    for j, name in enumerate(space.free):
+        true = np.log(get_value(truth, name) / get_value(space.reference, name))
+        assert abs(time_fit.theta[j] - true) < 4 * se_t[j] + 0.01, name
+        assert abs(time_fit.theta[j] - fit.theta[j]) < 3 * np.hypot(se_f[j], se_t[j]) + 0.01, name
+    # sandwich and information agree on the scale of the uncertainty (within a factor 3)
+    assert np.all(se_t < 3 * se_f) and np.all(se_f < 3 * se_t)
+
+
+def test_identify_command_needs_the_segment_outputs(sandbox, capsys):
+    from pipeline.cli import main
+
+    assert main(["--root", str(sandbox), "identify", "--drive", "sample-expressway-b"]) == 2
+    assert "processed/smoothed" in capsys.readouterr().err
+    assert not (sandbox / "processed" / "identification").exists()
 
 
 # --------------------------------------------------------------------- the synthetic truth car

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 #: Cases in the order they run (the cheap ones first).
-CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "end_to_end")
+CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "end_to_end", "identify")
 
 #: Environment variables that set the BLAS / OpenMP thread counts.
 THREAD_VARIABLES: tuple[str, ...] = (
@@ -72,6 +72,7 @@ TARGETS: tuple[Target, ...] = (
         "peak RSS of run --drive, one-hour drive at 1 kHz, 4 channels (2 GB)",
     ),
     Target("end_to_end", "ours_s", "<=", 60.0, "dvc repro -f of the sample drives, s (2 cores)"),
+    Target("identify", "ratio", "<=", 5.0, "identify vs the simulate stage, one 10 km drive"),
 )
 
 
