@@ -67,6 +67,7 @@ identification:                    # the car identified from its own drive (iden
   max_relative_sd: 0.1             # relative standard error beyond it (95 % beyond +-20 %): not identifiable
   standstill_speed_mps: 0.3
   smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
+  estimate_tyre_damping: false     # confounded with the gauges' phase (hysteresis): file value
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

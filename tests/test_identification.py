@@ -351,13 +351,16 @@ def test_json_shape_and_vehicle_file(synthetic_b):
 def test_flat_road_leaves_a_parameter_undetermined():
     # 200 m at 40 km/h on a class A road: the tyre dampings' 95 % intervals exceed +-20 %
     _, data = _synthetic("A", 6, speeds=(40.0,), length=200.0)
-    settings = IdentificationSettings(train_speeds_kmh=(40.0,), tyre_models=("line_static",))
+    settings = IdentificationSettings(
+        train_speeds_kmh=(40.0,), tyre_models=("line_static",), estimate_tyre_damping=True
+    )
     result = identify(data, NOMINAL, settings)
     missing = [n for n in DYNAMIC_NAMES if not result.estimates[n].identifiable]
     assert missing
     for name in missing:
         e = result.estimates[name]
-        assert e.value == get_value(NOMINAL, name) and e.sd is None and e.reason
+        assert e.value == get_value(NOMINAL, name) and e.sd is None
+        assert "relative standard error" in e.reason or "correlation" in e.reason
     assert not set(missing) & set(result.correlation_names)
 
 

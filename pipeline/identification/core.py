@@ -43,6 +43,10 @@ from pipeline.vehicle.parameters import VehicleParameters
 from pipeline.vehicle.tyre import MODELS as TYRE_MODELS
 from pipeline.vehicle.tyre import TyreParameters, static_deflection_m, wheel_inputs
 
+TYRE_DAMPING_REASON = (
+    "not separable from the phase of the load measurement (gauge hysteresis, smoothing) "
+    "at these amplitudes; identification.estimate_tyre_damping to try"
+)
 #: chi-square(1) 95 % quantile: the profile interval is where 2 (C - C_min) / s^2 reaches it.
 CHI2_95 = 3.841458820694124
 Z_95 = 1.959963984540054
@@ -148,9 +152,11 @@ def effective_heights(
 MAX_PROFILE_SPACING_M = 0.03
 
 
-def refined_profile(data: DriveData) -> DriveData:
+def refined_profile(data: DriveData, reach_m: float = 5.0) -> DriveData:
     """``data`` with its profile resampled by a cubic spline to at most
-    :data:`MAX_PROFILE_SPACING_M` spacing.
+    :data:`MAX_PROFILE_SPACING_M` spacing, and continued with its end heights ``reach_m``
+    beyond the car's farthest positions (the rear axle at the start of an on-car height
+    record; as :func:`pipeline.analysis.matched.iter_matched` does).
 
     The tyre models integrate the piecewise-linear interpolant of the profile, which at 0.1 m
     spacing attenuates a 0.9 m wavelength (the wheel hop at 40 km/h) by about 4 %: a bias of
@@ -158,12 +164,18 @@ def refined_profile(data: DriveData) -> DriveData:
     """
     x = np.asarray(data.profile_distance_m, dtype=float)
     spacing = float(np.median(np.diff(x)))
-    factor = int(np.ceil(spacing / MAX_PROFILE_SPACING_M))
-    if factor <= 1:
-        return data
+    factor = max(1, int(np.ceil(spacing / MAX_PROFILE_SPACING_M)))
     fine = np.linspace(x[0], x[-1], (len(x) - 1) * factor + 1)
     left = scipy.interpolate.CubicSpline(x, data.left_height_m)(fine)
     right = scipy.interpolate.CubicSpline(x, data.right_height_m)(fine)
+    step = spacing / factor
+    lo = float(np.min(data.road_distance_m)) - reach_m
+    hi = float(np.max(data.road_distance_m)) + reach_m
+    before = x[0] - step * np.arange(max(0, int(np.ceil((x[0] - lo) / step))), 0, -1)
+    after = x[-1] + step * np.arange(1, max(0, int(np.ceil((hi - x[-1]) / step))) + 1)
+    fine = np.concatenate([before, fine, after])
+    left = np.concatenate([np.full(before.size, left[0]), left, np.full(after.size, left[-1])])
+    right = np.concatenate([np.full(before.size, right[0]), right, np.full(after.size, right[-1])])
     return replace(data, profile_distance_m=fine, left_height_m=left, right_height_m=right)
 
 
@@ -411,7 +423,7 @@ def identify(
             source, "key identification.method", "'frequency' or 'time'", repr(settings.method)
         )
     band = (float(settings.band_hz[0]), float(settings.band_hz[1]))
-    data = refined_profile(data)
+    data = refined_profile(data, reach_m=vehicle.wheelbase_m + 2.0)
     static = static_loads(
         data.time_s,
         data.speed_mps,
@@ -431,10 +443,18 @@ def identify(
     notes: list[str] = []
 
     # 2. contact model by likelihood, all dynamic parameters free
-    space = ParameterSpace(reference, axle_loads, DYNAMIC_NAMES, {})
+    reasons: dict[str, str] = {}
+    free = DYNAMIC_NAMES
+    if not settings.estimate_tyre_damping:
+        free = tuple(n for n in DYNAMIC_NAMES if "tyre_damping" not in n)
+        for name in DYNAMIC_NAMES:
+            if name not in free:
+                reasons[name] = TYRE_DAMPING_REASON
+    fixed = {n: get_value(vehicle, n) for n in DYNAMIC_NAMES if n not in free}
+    space = ParameterSpace(reference, axle_loads, free, fixed)
     # the car's position on the profile, refined with a first fit (two rounds)
     first = settings.tyre_models[0]
-    theta = np.zeros(len(DYNAMIC_NAMES))
+    theta = np.zeros(len(free))
     for _ in range(2):
         spectra = _spectra(data, reference, first, rows, band)
         theta = freq.fit_frequency(
@@ -454,7 +474,6 @@ def identify(
     spectra = spectra_by_model[tyre_model]
 
     # 3. identifiability: fix the worst offender at its file value, refit, repeat
-    reasons: dict[str, str] = {}
     while True:
         cov = fit.covariance() if space.free else np.zeros((0, 0))
         offender = worst_offender(space.free, cov, settings) if space.free else None

@@ -17,6 +17,9 @@ class IdentificationSettings:
     ``max_correlation`` and ``max_relative_sd``: a parameter correlated beyond the first with
     another, or with a relative standard error beyond the second, is not identifiable and is
     kept at its file value. ``standstill_speed_mps``: below it the car stands (static loads).
+    ``estimate_tyre_damping``: off by default: a tyre damping of 60 Ns/m changes the load's
+    phase at the wheel hop by about 2 degrees, as much as a gauge's hysteresis does (the
+    sample drives: +45 % with a 4 % standard error), so it is kept at the file value.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -27,3 +30,4 @@ class IdentificationSettings:
     max_relative_sd: float = 0.1
     standstill_speed_mps: float = 0.3
     smoothing_bandwidth_hz: float = 1.0
+    estimate_tyre_damping: bool = False
