@@ -336,12 +336,14 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
     c_min = cost(theta_hat)
     cov = fit.covariance()
     # the likelihood ratio is on the information's scale; the interval on the sandwich's
-    inflation = float(cov[j, j] / fit.covariance("information")[j, j])
+    information = fit.covariance("information")
+    inflation = float(cov[j, j] / information[j, j])
+    trace = information[:, j] / information[j, j]  # the others' conditional optimum
     level_95 = CHI2_95 * inflation
     others = [k for k in range(p) if k != j]
 
     def profile(value: float) -> float:
-        start = theta_hat + cov[:, j] / cov[j, j] * (value - theta_hat[j])
+        start = theta_hat + trace * (value - theta_hat[j])
         if not others:
             t = theta_hat.copy()
             t[j] = value
@@ -362,11 +364,18 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
         )
         return 2.0 * (res.cost - c_min) / s2
 
+    def conditional(value: float) -> float:
+        """The cost where the quadratic puts the others: an upper bound of the profile."""
+        t = theta_hat + trace * (value - theta_hat[j])
+        return 2.0 * (cost(np.clip(t, -freq.THETA_BOUND, freq.THETA_BOUND)) - c_min) / s2
+
     ends = []
     quadratic = True
     for sign in (-1.0, 1.0):
         end = theta_hat[j] + sign * Z_95 * se
-        ratio = profile(end) / level_95
+        ratio = conditional(end) / level_95
+        if not 0.7 < ratio < 1.4:
+            ratio = profile(end) / level_95
         ends.append((end, ratio))
         if not 0.7 < ratio < 1.4:
             quadratic = False
@@ -458,7 +467,11 @@ def identify(
     for _ in range(2):
         spectra = _spectra(data, reference, first, rows, band)
         theta = freq.fit_frequency(
-            space, spectra, theta0=theta, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
+            space,
+            spectra,
+            theta0=theta,
+            smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
+            rounds=1,
         ).theta
         data = refine_positions(data, space.vehicle(theta), first, rows, band)
     fits, spectra_by_model = {}, {}
@@ -466,7 +479,11 @@ def identify(
         spectra = _spectra(data, reference, tyre_model, rows, band)
         spectra_by_model[tyre_model] = spectra
         fits[tyre_model] = freq.fit_frequency(
-            space, spectra, theta0=theta, smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz
+            space,
+            spectra,
+            theta0=theta,
+            smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
+            rounds=2,
         )
     log_l = {m: float(f.log_likelihood) for m, f in fits.items()}
     tyre_model = max(log_l, key=log_l.get)
