@@ -432,6 +432,7 @@ def identify(
             source, "key identification.method", "'frequency' or 'time'", repr(settings.method)
         )
     band = (float(settings.band_hz[0]), float(settings.band_hz[1]))
+    profile_range = (float(data.profile_distance_m[0]), float(data.profile_distance_m[-1]))
     data = refined_profile(data, reach_m=vehicle.wheelbase_m + 2.0)
     static = static_loads(
         data.time_s,
@@ -530,7 +531,20 @@ def identify(
             for a, b in static.runs
         ]
     )
-    static = flat_road_loads(static, gain, heights)
+    measured = (profile_range[0], profile_range[1])
+    usable = np.array(
+        [
+            data.road_distance_m[a:b].min() - vehicle.wheelbase_m >= measured[0]
+            and data.road_distance_m[a:b].max() <= measured[1]
+            for a, b in static.runs
+        ]
+    )
+    if not usable.all():
+        notes.append(
+            f"{int((~usable).sum())} standstill(s) with a wheel beyond the measured profile: "
+            "not used for the static loads"
+        )
+    static = flat_road_loads(static, gain, heights, usable)
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)

@@ -128,7 +128,10 @@ def static_loads(
 
 
 def flat_road_loads(
-    static: StaticLoads, static_gain: np.ndarray, run_height_m: np.ndarray
+    static: StaticLoads,
+    static_gain: np.ndarray,
+    run_height_m: np.ndarray,
+    usable: np.ndarray | None = None,
 ) -> StaticLoads:
     """The static loads the car would have on a flat road.
 
@@ -145,19 +148,25 @@ def flat_road_loads(
         ``H(0)``, N/m.
     run_height_m : ndarray, shape (runs, 4)
         Mean effective road height under each wheel at each standstill, m.
+    usable : ndarray of bool, shape (runs,), optional
+        Standstills whose road heights are all measured (an on-car height record does not
+        reach under the rear wheels at the start); only these are averaged, all when none is.
     """
     if static.run_load_N is None or not len(static.runs):
         return static
     warp = run_height_m @ np.asarray(static_gain, dtype=float).T  # (runs, 4)
     counts = np.array([b - a for a, b in static.runs], dtype=float)
-    correction = (warp * counts[:, None]).sum(axis=0) / counts.sum()
-    value = static.wheel_load_N - correction
+    if usable is not None and np.any(usable):
+        counts = counts * np.asarray(usable, dtype=float)
+    flat = static.run_load_N - warp
+    value = (flat * counts[:, None]).sum(axis=0) / counts.sum()
+    correction = static.wheel_load_N - value
     return StaticLoads(
         value,
         static.wheel_load_sd_N,
         static.n_runs,
         static.n_samples,
         static.runs,
-        static.run_load_N - warp,
+        flat,
         correction,
     )
