@@ -150,14 +150,15 @@ def flat_road_loads(
         Mean effective road height under each wheel at each standstill, m.
     usable : ndarray of bool, shape (runs,), optional
         Standstills whose road heights are all measured (an on-car height record does not
-        reach under the rear wheels at the start); only these are averaged, all when none is.
+        reach under the rear wheels at the start); the warp of the others is not removed
+        (default: all are usable).
     """
     if static.run_load_N is None or not len(static.runs):
         return static
     warp = run_height_m @ np.asarray(static_gain, dtype=float).T  # (runs, 4)
+    if usable is not None:
+        warp = warp * np.asarray(usable, dtype=float)[:, None]
     counts = np.array([b - a for a, b in static.runs], dtype=float)
-    if usable is not None and np.any(usable):
-        counts = counts * np.asarray(usable, dtype=float)
     flat = static.run_load_N - warp
     value = (flat * counts[:, None]).sum(axis=0) / counts.sum()
     correction = static.wheel_load_N - value
