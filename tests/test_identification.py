@@ -379,3 +379,53 @@ def test_estimates_are_dataclass_complete(synthetic_b):
         "sd",
         "identifiable",
     }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("road_class", "source", "seed"), [("B", "survey", 1), ("C", "survey", 4)])
+def test_full_chain_identification(tmp_path, road_class, source, seed):
+    """ingest ... segment -> identify on a 10 km synthetic drive: the data chain's own errors
+    (gauges, hysteresis, smoothing, survey noise, the distance map) included."""
+    import shutil
+
+    import yaml
+
+    from pipeline.config import load_config
+    from pipeline.io.raw_writer import write_raw_drive
+    from pipeline.paths import Paths
+    from pipeline.stages import run_stage
+    from pipeline.stages.identify import identify_drive
+    from pipeline.synth.drive import DriveSpec, synthesize_drive
+
+    for folder in ("vehicles", "calibration"):
+        shutil.copytree(ROOT / "raw" / folder, tmp_path / "raw" / folder)
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    params["drives"] = ["truth"]
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    paths = Paths.at(tmp_path)
+    spec = DriveSpec(
+        drive_id="truth",
+        road_class=road_class,
+        seed=seed,
+        road_source=source,
+        survey_offset_m=12.5,
+    )
+    drive = synthesize_drive(spec, NOMINAL)
+    write_raw_drive(paths, drive)
+    config = load_config(paths.params)
+    for stage in ("ingest", "calibrate", "loads", "smooth", "segment"):
+        run_stage(stage, config, paths)
+    result = identify_drive(config, paths, "truth")
+    car = drive.truth.vehicle
+    assert abs(result.static.total_mass_kg / car.total_mass_kg - 1) < 0.01
+    assert np.abs(result.static.wheel_load_N / drive.truth.static_load_N - 1).max() < 0.01
+    for name, e in result.estimates.items():
+        if e.identifiable and e.source == "dynamic":
+            error = e.value / get_value(car, name) - 1
+            if "stiffness" in name:
+                assert abs(error) < 0.05, (name, error)
+            if "suspension_damping" in name:
+                assert abs(error) < 0.10, (name, error)
+    validation = result.validation
+    assert (validation["identified_dlc_relative_error"] < 0.05).all()
+    assert validation["identified_nrmse"].mean() <= 0.5 * validation["nominal_nrmse"].mean()
