@@ -68,6 +68,7 @@ identification:                    # the car identified from its own drive (iden
   standstill_speed_mps: 0.3
   smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
   estimate_tyre_damping: false     # confounded with the gauges' phase (hysteresis): file value
+  min_train_s: 30.0                # less driving to fit on: nothing dynamic is estimated
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

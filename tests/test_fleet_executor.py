@@ -175,7 +175,7 @@ def test_unchanged_drives_are_skipped_and_a_changed_one_reruns(serial, tmp_path)
     (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     outcomes = _run_fleet(root, workers=1)
     for outcome in outcomes:
-        assert outcome.skipped == PER_DRIVE_STAGES[:4]
+        assert outcome.skipped == PER_DRIVE_STAGES[: PER_DRIVE_STAGES.index("roughness")]
         assert outcome.ran[0] == "roughness"
 
 

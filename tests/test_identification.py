@@ -429,3 +429,16 @@ def test_full_chain_identification(tmp_path, road_class, source, seed):
     validation = result.validation
     assert (validation["identified_dlc_relative_error"] < 0.05).all()
     assert validation["identified_nrmse"].mean() <= 0.5 * validation["nominal_nrmse"].mean()
+
+
+def test_too_little_driving_estimates_nothing_dynamic():
+    _, data = _synthetic("B", 8, speeds=(40.0, 60.0, 80.0), length=50.0)
+    settings = IdentificationSettings(tyre_models=("point",), min_train_s=1000.0)
+    result = identify(data, NOMINAL, settings)
+    for name in DYNAMIC_NAMES:
+        e = result.estimates[name]
+        assert not e.identifiable and e.value == get_value(NOMINAL, name)
+        assert "min_train_s" in e.reason
+    assert result.estimates["sprung_mass_kg"].identifiable
+    payload = to_json(result, "t")
+    assert payload["correlation"]["names"] == [] and payload["validation"]["sections"] == [1]

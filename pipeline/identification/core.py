@@ -451,6 +451,10 @@ def identify(
     train, held = _pick_sections(data.sections, settings.train_speeds_kmh, source)
     rows = _section_rows(data.sections, set(train))
     notes: list[str] = []
+    dt = float(np.median(np.diff(data.time_s)))
+    train_s = dt * sum(len(r) for r in rows.values())
+    if train_s < settings.min_train_s:
+        return _statics_only(data, vehicle, static, reference, train, held, settings, train_s)
 
     # 2. contact model by likelihood, all dynamic parameters free
     reasons: dict[str, str] = {}
@@ -609,6 +613,49 @@ def identify(
         validation=validation,
         method=settings.method,
         notes=tuple(notes),
+    )
+
+
+def _statics_only(data, vehicle, static, reference, train, held, settings, train_s):
+    """Too little driving to fit: every dynamic parameter not identifiable, at its file value."""
+    reason = f"training sections hold {train_s:.1f} s < min_train_s {settings.min_train_s:g} s"
+    estimates = {
+        name: Estimate(
+            value=get_value(vehicle, name),
+            sd=None,
+            identifiable=False,
+            nominal=get_value(vehicle, name),
+            reason=reason,
+        )
+        for name in DYNAMIC_NAMES
+    }
+    space = ParameterSpace(
+        reference, StaticAxleLoads(static.front_axle_N, static.rear_axle_N), (), {}
+    )
+    estimates.update(_static_estimates(vehicle, reference, static, space, np.zeros((0, 0))))
+    for name in _file_only_names(vehicle):
+        if name not in estimates:
+            estimates[name] = Estimate(
+                value=get_value(vehicle, name),
+                sd=None,
+                identifiable=False,
+                nominal=get_value(vehicle, name),
+                reason="not carried by wheel loads (geometry)",
+            )
+    tyre_model = settings.tyre_models[0]
+    return Identification(
+        vehicle=reference,
+        nominal=vehicle,
+        estimates=estimates,
+        static=static,
+        tyre_model=tyre_model,
+        tyre_log_likelihood={},
+        correlation_names=(),
+        correlation=np.zeros((0, 0)),
+        train_sections=tuple(train),
+        validation=validate(data, vehicle, reference, tyre_model, held, static),
+        method=settings.method,
+        notes=(reason + ": only the static loads (warp not removed) identified",),
     )
 
 

@@ -20,6 +20,8 @@ class IdentificationSettings:
     ``estimate_tyre_damping``: off by default: a tyre damping of 60 Ns/m changes the load's
     phase at the wheel hop by about 2 degrees, as much as a gauge's hysteresis does (the
     sample drives: +45 % with a 4 % standard error), so it is kept at the file value.
+    ``min_train_s``: with less driving in the training sections no dynamic parameter is
+    estimated (all reported not identifiable, the file values kept).
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -31,3 +33,4 @@ class IdentificationSettings:
     standstill_speed_mps: float = 0.3
     smoothing_bandwidth_hz: float = 1.0
     estimate_tyre_damping: bool = False
+    min_train_s: float = 30.0
