@@ -34,6 +34,7 @@ COMMANDS: tuple[str, ...] = (
     "calibrate",
     "iri",
     "modal",
+    "identify",
     "validate",
     "synth",
     "fleet",

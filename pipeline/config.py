@@ -179,11 +179,13 @@ class PipelineConfig:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     comparison: ComparisonSettings = field(default_factory=ComparisonSettings)
     report: ReportSettings = field(default_factory=ReportSettings)
+    identification: Any = None
     fleet: FleetSettings = field(default_factory=FleetSettings)
 
 
 def _section_classes() -> dict[str, type]:
     from pipeline.calibration.settings import CalibrationSettings
+    from pipeline.identification.settings import IdentificationSettings
     from pipeline.segmentation.sections import SectionSettings
 
     return {
@@ -196,6 +198,7 @@ def _section_classes() -> dict[str, type]:
         "simulation": SimulationSettings,
         "comparison": ComparisonSettings,
         "report": ReportSettings,
+        "identification": IdentificationSettings,
         "fleet": FleetSettings,
     }
 
