@@ -124,6 +124,38 @@ stages:
           persist: true
       - processed/roughness_intervals:
           persist: true
+  road_estimate:
+    cmd: python -m pipeline stage road_estimate
+    deps:
+      - processed/signals
+      - processed/smoothed
+      - processed/sections
+      - processed/profile
+      - processed/alignment
+      - raw/drives
+      - raw/vehicles
+      - pipeline/stages/road_estimate.py
+      - pipeline/stages/roughness.py
+      - pipeline/road_estimate
+      - pipeline/road
+      - pipeline/vehicle
+      - pipeline/segmentation
+      - pipeline/io
+      - pipeline/config.py
+      - pipeline/paths.py
+      - pipeline/schema.py
+    params:
+      - drives
+      - road_estimate
+    outs:
+      - processed/road_estimate:
+          persist: true
+      - processed/road_estimate_roughness:
+          persist: true
+      - processed/road_estimate_intervals:
+          persist: true
+      - processed/quality/road_estimate:
+          persist: true
   simulate:
     cmd: python -m pipeline stage simulate
     deps:

@@ -46,6 +46,18 @@ alignment:                         # of a surveyed profile with the drive (segme
 roughness:
   interval_m: 100.0
 
+road_estimate:                     # road profile from the wheel loads (after segment)
+  grid_interval_m: 0.05            # estimated profile spacing (IRI's 250 mm average exact)
+  shortest_wavelength_m: 0.5       # band limits never exceeded; a section may narrow them
+  longest_wavelength_m: 80.0
+  min_snr: 1.0                     # long-wave edge: prior road load spectrum / noise spectrum
+  min_speed_mps: 8.0               # slower samples are not placed on the road
+  margin_s: 4.0                    # filter start-up margin either side of a section
+  posterior_samples: 24            # draws per section for the intervals
+  interval_m: 100.0
+  iri_systematic_relative_sd: 0.01 # IRI uncertainty the posterior cannot see (car, tyre, gauge)
+  seed: 0
+
 simulation:
   models: [quarter_car, full_car]
   tyre_models: [point, line_static, line_chord, cam]   # also: line_arc, band

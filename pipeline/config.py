@@ -80,6 +80,31 @@ class RoughnessSettings:
 
 
 @dataclass(frozen=True)
+class RoadEstimateSettings:
+    """The road profile estimated from the wheel loads (:mod:`pipeline.road_estimate`).
+
+    Lengths in m, speeds in m/s, times in s. ``shortest_wavelength_m`` /
+    ``longest_wavelength_m`` bound the recoverable band, which a section may narrow further
+    (contact patch, sampling, load noise: :func:`pipeline.road_estimate.estimate.recoverable_band`);
+    ``min_snr`` sets the long-wave edge from the load noise. ``posterior_samples`` draws per
+    section give the intervals; ``iri_systematic_relative_sd`` is the relative standard
+    uncertainty of the IRI that the posterior cannot see (vehicle parameters, tyre contact
+    model, gauge gain), combined in quadrature with the draws' spread.
+    """
+
+    grid_interval_m: float = 0.05
+    shortest_wavelength_m: float = 0.5
+    longest_wavelength_m: float = 80.0
+    min_snr: float = 1.0
+    min_speed_mps: float = 8.0
+    margin_s: float = 4.0
+    posterior_samples: int = 24
+    interval_m: float = 100.0
+    iri_systematic_relative_sd: float = 0.01
+    seed: int = 0
+
+
+@dataclass(frozen=True)
 class SimulationSettings:
     """Matched simulations of the measured drive."""
 
@@ -130,6 +155,7 @@ class PipelineConfig:
     segmentation: Any = None
     alignment: AlignmentSettings = field(default_factory=AlignmentSettings)
     roughness: RoughnessSettings = field(default_factory=RoughnessSettings)
+    road_estimate: RoadEstimateSettings = field(default_factory=RoadEstimateSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     comparison: ComparisonSettings = field(default_factory=ComparisonSettings)
     fleet: FleetSettings = field(default_factory=FleetSettings)
@@ -146,6 +172,7 @@ def _section_classes() -> dict[str, type]:
         "segmentation": SectionSettings,
         "alignment": AlignmentSettings,
         "roughness": RoughnessSettings,
+        "road_estimate": RoadEstimateSettings,
         "simulation": SimulationSettings,
         "comparison": ComparisonSettings,
         "fleet": FleetSettings,

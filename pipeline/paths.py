@@ -27,10 +27,20 @@ PER_DRIVE_TABLES: tuple[str, ...] = (
     "comparison",
     "alignment",
     "tyre_effects",
+    "road_estimate",
+    "road_estimate_roughness",
+    "road_estimate_intervals",
 )
 
 #: Stages that write a quality table (``processed/quality/<stage>/<drive>.parquet``).
-QUALITY_STAGES: tuple[str, ...] = ("ingest", "loads", "smooth", "segment", "simulate")
+QUALITY_STAGES: tuple[str, ...] = (
+    "ingest",
+    "loads",
+    "smooth",
+    "segment",
+    "simulate",
+    "road_estimate",
+)
 
 
 def check_id(value: str, what: str, where: str = "") -> str:
@@ -142,6 +152,10 @@ class Paths:
     @property
     def calibration_fits(self) -> Path:
         return self.calibration_dir / "fits.parquet"
+
+    def identified_vehicle(self, drive_id: str) -> Path:
+        """``processed/identification/<drive>.yaml``: the vehicle identified from the drive."""
+        return self.processed / "identification" / f"{check_id(drive_id, 'drive id')}.yaml"
 
     @property
     def metrics_dir(self) -> Path:

@@ -41,6 +41,12 @@ STAGE_OUTPUTS: dict[str, tuple[tuple[str, str], ...]] = {
     "segment": (("table", "sections"), ("table", "alignment"), ("quality", "segment")),
     "roughness": (("table", "roughness"), ("table", "roughness_intervals")),
     "simulate": (("table", "simulated"), ("quality", "simulate")),
+    "road_estimate": (
+        ("table", "road_estimate"),
+        ("table", "road_estimate_roughness"),
+        ("table", "road_estimate_intervals"),
+        ("quality", "road_estimate"),
+    ),
     "compare": (("table", "comparison"), ("metrics", "")),
     "report": (("report", ""),),
 }

@@ -1,0 +1,562 @@
+r"""The road profile of both tracks estimated from the four wheel loads of a drive.
+
+Per section (a block of samples in time, the section plus ``margin_s`` either side):
+
+1. Dynamic loads: each wheel's load minus its mean over the block, N.
+2. Hyperparameters by maximum likelihood: the road level ``Gd(n0)`` (m^3) of the prior and the
+   load noise variance ``r`` (N^2), maximising the Whittle (frequency-domain) likelihood of the
+   block's loads under the model (Nelder-Mead in log space). This is the regularisation of the
+   inverse problem chosen from the data.
+3. Augmented-state Kalman filter + RTS smoother (:mod:`pipeline.road_estimate.model`) of the
+   7-DOF car with the road height under each wheel as a state, at the section's median speed.
+4. Front and rear wheels of a track see the same road a wheelbase apart: the rear wheel's
+   estimate is placed ``wheelbase_m`` behind the front axle's distance, both are put on a
+   regular distance grid and combined with inverse-variance weights (the smoother's per-point
+   variances; the combined sd treats the two as independent).
+5. The recoverable band (:func:`recoverable_band`) is kept, explicitly: a zero-phase band-pass
+   (4th-order Butterworth run forwards and backwards, half amplitude at both edges) between
+   ``band_longest_m`` and ``band_shortest_m``. Outside the band the loads do not carry the
+   road (long waves: the whole car follows them; short waves: the contact patch averages them,
+   the sampling cannot resolve them), so neither the estimate nor any comparison with a survey
+   contains them: compare a survey with the estimate only after :func:`band_limit` with the
+   same band (the stage does so).
+6. Posterior draws (``posterior_samples`` per section): the smoothed heights plus stationary
+   draws of the smoother's error, synthesised in the frequency domain from the posterior
+   spectral matrix of the same model (:func:`pipeline.road_estimate.model.posterior_error_draws`;
+   its per-point variance is the steady smoother covariance), treated the same way as the
+   estimate, give the intervals of every derived value (IRI, Gd(n0)) as draw quantiles.
+
+Samples below ``min_speed_mps`` are not placed on the distance grid (the car does not move
+along the road); a section with too few moving samples gets no estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import scipy.interpolate
+import scipy.optimize
+import scipy.signal
+
+from pipeline.config import RoadEstimateSettings
+from pipeline.road.iri import iri
+from pipeline.road.psd import (
+    ISO8608_N0_CYCLES_PER_M,
+    displacement_psd,
+    fit_iso8608,
+    iso8608_class,
+)
+from pipeline.road.roughness import MEAN_TRACK
+from pipeline.road_estimate.model import (
+    ROAD,
+    AugmentedModel,
+    RoadPrior,
+    augmented_model,
+    filter_smooth,
+    load_response,
+    posterior_error_draws,
+    road_psd,
+    steady_gains,
+    transfer_matrix,
+    whittle_log_likelihood,
+)
+from pipeline.schema import SECTION_ID, TRACKS
+from pipeline.vehicle.parameters import VehicleParameters
+from pipeline.vehicle.tyre import contact_length_m, static_deflection_m
+
+#: Wheel columns (FL FR RL RR) of each track: (front, rear).
+TRACK_WHEELS: dict[str, tuple[int, int]] = {"left": (0, 2), "right": (1, 3)}
+#: Fewest moving samples for a section to be estimated.
+MIN_BLOCK_SAMPLES = 2000
+#: The ISO 8608 fit of an estimate uses the band moved inside by this factor at both ends, away
+#: from the band-pass edges.
+FIT_BAND_MARGIN = 1.5
+#: Butterworth order of the band-pass (run twice: zero phase, half amplitude at the edges).
+BAND_ORDER = 4
+
+
+@dataclass(frozen=True)
+class Band:
+    """Recoverable wavelength band of one section, m, and the reasons for its edges."""
+
+    shortest_m: float
+    longest_m: float
+    shortest_reason: str
+    longest_reason: str
+
+
+@dataclass(frozen=True)
+class SectionFit:
+    """Hyperparameters and model of one section."""
+
+    section_id: int
+    speed_mps: float
+    gd_n0_m3: float
+    noise_sd_N: float
+    band: Band
+    model: AugmentedModel
+    n_samples: int
+
+
+@dataclass(frozen=True)
+class RoadEstimate:
+    """The estimate of one drive.
+
+    Attributes
+    ----------
+    distance_m : ndarray, shape (p,)
+        Regular grid, drive distance (front axle), m.
+    section_id : ndarray of int, shape (p,)
+        Section of each point (-1: outside every estimated section).
+    height_m, height_sd_m : dict track -> ndarray, shape (p,)
+        Band-limited estimate and its sd per point (smoother covariance of the fused heights;
+        NaN outside the estimated sections), m.
+    samples_m : dict track -> ndarray, shape (s, p)
+        Band-limited posterior draws, m.
+    fits : list of SectionFit
+    lift_off_samples : int
+        Samples with a measured wheel load below 5 % of its mean (the linear model does not
+        hold there), counted for the quality table.
+    slow_samples : int
+        Samples inside the blocks not placed on the road (slower than ``min_speed_mps``).
+    """
+
+    distance_m: np.ndarray
+    section_id: np.ndarray
+    height_m: dict[str, np.ndarray]
+    height_sd_m: dict[str, np.ndarray]
+    samples_m: dict[str, np.ndarray]
+    fits: list[SectionFit]
+    lift_off_samples: int
+    slow_samples: int
+
+
+def recoverable_band(
+    model: AugmentedModel,
+    speed_low_mps: float,
+    speed_high_mps: float,
+    sample_rate_hz: float,
+    contact_m: float,
+    settings: RoadEstimateSettings,
+) -> Band:
+    """The wavelength band the wheel loads carry, m.
+
+    Short edge, the largest of: ``shortest_wavelength_m``; twice the static contact length
+    (the patch averages shorter waves); 2.5 load samples at the section's fast speed (the
+    band below Nyquist that sampling resolves). Long edge, the smallest of:
+    ``longest_wavelength_m``; ``v_low / f_low`` where ``f_low`` is the lowest frequency at which
+    the prior road's load spectrum ``|H_ii(f)|^2 Gd(n0) n0^2 v / f^2`` is ``min_snr`` times the
+    load noise spectrum ``2 r dt`` (the front wheels' response, the weaker end; long waves move
+    the whole car and leave the load); a tenth of the section is not reached by 2000 m sections.
+    """
+    shortest = {
+        "settings": settings.shortest_wavelength_m,
+        "contact patch": 2.0 * contact_m,
+        "sampling": 2.5 * speed_high_mps / sample_rate_hz,
+    }
+    short_reason = max(shortest, key=shortest.get)
+    f = np.geomspace(0.005, 5.0, 200)
+    v = model.speed_mps
+    h2 = load_response(model, f)[:, :2].min(axis=1) ** 2
+    n0 = ISO8608_N0_CYCLES_PER_M
+    road = model.prior.gd_n0_m3 * n0**2 * v / f**2
+    noise = 2.0 * model.measurement_variance_N2 * model.sample_interval_s
+    seen = h2 * road >= settings.min_snr * noise
+    f_low = float(f[np.argmax(seen)]) if seen.any() else float("inf")
+    longest = {"settings": settings.longest_wavelength_m, "load noise": speed_low_mps / f_low}
+    long_reason = min(longest, key=longest.get)
+    return Band(shortest[short_reason], longest[long_reason], short_reason, long_reason)
+
+
+def band_response(
+    frequency_cycles_per_m: np.ndarray, band: Band, contact_m: float = 0.0
+) -> np.ndarray:
+    """Zero-phase response of :func:`band_limit` at spatial frequencies n (cycles/m).
+
+    ``|B(n)|^2 / sinc(n L)``: ``B`` the 4th-order Butterworth band-pass between
+    ``1 / band.longest_m`` and ``1 / band.shortest_m`` (squared: half amplitude at both edges,
+    as a forward-backward run), divided inside the band by the line-contact average of length
+    ``L = contact_m`` (``sinc(n L) = sin(pi n L) / (pi n L)``; the tyre's static contact averages
+    the road it rolls on, and the loads carry that average). Beyond the band the response is
+    the Butterworth's alone, so the division never amplifies what the loads cannot see.
+    """
+    n = np.abs(np.asarray(frequency_cycles_per_m, dtype=float))
+    low, high = 1.0 / band.longest_m, 1.0 / band.shortest_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # analogue Butterworth band-pass magnitude squared, bilinear effects avoided
+        ratio = np.where(n > 0, (n**2 - low * high) / (n * (high - low)), np.inf)
+    response = 1.0 / (1.0 + ratio ** (2 * BAND_ORDER))  # |B|^2: forward and backward
+    if contact_m > 0:
+        inside = (n >= low) & (n <= high)
+        response = np.where(inside, response / np.sinc(n * contact_m), response)
+    return response
+
+
+def band_limit(
+    height_m: np.ndarray, interval_m: float, band: Band, contact_m: float = 0.0
+) -> np.ndarray:
+    """Band-limit a regular profile (or rows of profiles, last axis) with :func:`band_response`.
+
+    Applied in the frequency domain to the profile extended by its mirror image (no jump at the
+    ends of the circular transform); ``height_m`` must be finite.
+    """
+    h = np.asarray(height_m, dtype=float)
+    m = h.shape[-1]
+    mirrored = np.concatenate([h, h[..., ::-1]], axis=-1)
+    n = np.fft.rfftfreq(2 * m, interval_m)
+    out = np.fft.irfft(np.fft.rfft(mirrored, axis=-1) * band_response(n, band, contact_m), 2 * m)
+    return out[..., :m]
+
+
+def fit_hyperparameters(
+    transfer: np.ndarray,
+    unit_prior_psd: np.ndarray,
+    spectrum: np.ndarray,
+    n: int,
+    sample_rate_hz: float,
+) -> tuple[float, float]:
+    """Maximum-likelihood ``Gd(n0)`` (m^3) and load noise variance ``r`` (N^2) per sample.
+
+    Whittle likelihood of the loads' DFT ``spectrum`` (nf, 4) of ``n`` samples; the prior PSD
+    is ``Gd(n0) * unit_prior_psd`` (the PSD for Gd(n0) = 1 m^3), the noise PSD ``r / fs``.
+    Nelder-Mead on ``(log Gd, log r)`` from ISO class C and the loads' high-frequency level.
+    """
+    top = spectrum[-max(spectrum.shape[0] // 20, 2) :]
+    r0 = max(float(np.mean(np.abs(top) ** 2)) / n, 1e-6)
+
+    def cost(theta: np.ndarray) -> float:
+        value = whittle_log_likelihood(
+            transfer,
+            np.exp(theta[0]) * unit_prior_psd,
+            np.exp(theta[1]) / sample_rate_hz,
+            spectrum,
+            n,
+            sample_rate_hz,
+        )
+        return -value if np.isfinite(value) else 1e30
+
+    start = np.array([np.log(256e-6), np.log(r0)])
+    result = scipy.optimize.minimize(
+        cost, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 1e-7, "maxiter": 200}
+    )
+    return float(np.exp(result.x[0])), float(np.exp(result.x[1]))
+
+
+def _grid_values(x: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Cubic-spline interpolation of ``values`` (n, ...) at increasing ``x`` onto ``grid``.
+
+    NaN outside ``[x[0], x[-1]]``. Cubic, not linear: linear interpolation of samples spaced
+    ``d`` apart attenuates a wave of length ``lambda`` by ``sinc^2(d / lambda)`` (10 % at 0.6 m
+    from 0.14 m spacing, i.e. at 100 km/h and 200 Hz).
+    """
+    spline = scipy.interpolate.CubicSpline(x, values, axis=0, extrapolate=False)
+    return spline(grid)
+
+
+def _fuse(front: np.ndarray, rear: np.ndarray, var_front: float, var_rear: float):
+    """Inverse-variance combination where both exist, the one that exists elsewhere."""
+    wf, wr = 1.0 / var_front, 1.0 / var_rear
+    both = np.isfinite(front) & np.isfinite(rear)
+    out = np.where(np.isfinite(front), front, rear)
+    out = np.where(both, (wf * np.nan_to_num(front) + wr * np.nan_to_num(rear)) / (wf + wr), out)
+    var = np.where(both, 1.0 / (wf + wr), np.where(np.isfinite(front), var_front, var_rear))
+    return out, var
+
+
+def estimate_road(
+    time_s: np.ndarray,
+    distance_m: np.ndarray,
+    speed_mps: np.ndarray,
+    load_N: np.ndarray,
+    sections: pd.DataFrame,
+    vehicle: VehicleParameters,
+    settings: RoadEstimateSettings,
+) -> RoadEstimate:
+    """Estimate both tracks' profile from the wheel loads (module docstring).
+
+    Parameters
+    ----------
+    time_s, distance_m, speed_mps : ndarray, shape (n,)
+        Uniform time base (s), front-axle distance (m) and speed (m/s) of the load samples.
+    load_N : ndarray, shape (n, 4)
+        Wheel loads FL FR RL RR (smoothed), N; finite.
+    sections : DataFrame
+        ``section_id``, ``start_m``, ``end_m``, ``start_index``, ``end_index`` (drive axis).
+    vehicle : VehicleParameters
+        The car the loads were measured on.
+    settings : RoadEstimateSettings
+
+    Returns
+    -------
+    RoadEstimate
+    """
+    t = np.asarray(time_s, dtype=float)
+    x = np.asarray(distance_m, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    loads = np.asarray(load_N, dtype=float)
+    if loads.shape != (t.size, 4) or x.shape != t.shape or v.shape != t.shape:
+        raise ValueError("time, distance, speed (n,) and loads (n, 4) must agree")
+    if not np.isfinite(loads).all():
+        raise ValueError("loads must be finite (the smoothed loads are)")
+    dt = float(np.median(np.diff(t)))
+    wheelbase = vehicle.wheelbase_m
+    contacts = [
+        float(
+            contact_length_m(
+                static_deflection_m(
+                    float(vehicle.static_wheel_load_N[0 if axle == "front" else 2]),
+                    vehicle.axle(axle).tyre_stiffness_N_per_m,
+                ),
+                vehicle.axle(axle).tyre_radius_m,
+            )
+        )
+        for axle in ("front", "rear")
+    ]
+    contact = float(np.mean(contacts))
+    dx = settings.grid_interval_m
+    origin = float(sections["start_m"].min())
+    end = float(sections["end_m"].max())
+    grid = origin + dx * np.arange(int(np.floor((end - origin) / dx)) + 1)
+    height = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
+    sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
+    draws = {tr: np.full((settings.posterior_samples, grid.size), np.nan) for tr in TRACKS}
+    section_of = np.full(grid.size, -1, dtype=np.int64)
+    fits: list[SectionFit] = []
+    rng = np.random.default_rng(settings.seed)
+    margin = round(settings.margin_s / dt)
+    lift_off = int((loads < 0.05 * np.abs(loads.mean(axis=0))).any(axis=1).sum())
+    slow = 0
+    for row in sections.itertuples(index=False):
+        lo = max(int(row.start_index) - margin, 0)
+        hi = min(int(row.end_index) + margin, t.size)
+        inside = slice(int(row.start_index), int(row.end_index))
+        moving_inside = v[inside] >= settings.min_speed_mps
+        if moving_inside.sum() < MIN_BLOCK_SAMPLES:
+            slow += int((~moving_inside).sum())
+            continue
+        block = slice(lo, hi)
+        z = loads[block] - loads[block].mean(axis=0)
+        vb, xb = v[block], x[block]
+        moving = vb >= settings.min_speed_mps
+        slow += int((~moving_inside).sum())
+        speed = float(np.median(v[inside][moving_inside]))
+        n = z.shape[0]
+        frequency = np.fft.rfftfreq(n, dt)
+        unit = augmented_model(
+            vehicle,
+            speed,
+            dt,
+            RoadPrior(1.0, settings.longest_wavelength_m, settings.shortest_wavelength_m),
+            1.0,
+        )
+        transfer = transfer_matrix(unit, frequency)
+        unit_psd = road_psd(unit, frequency)
+        gd, r = fit_hyperparameters(transfer, unit_psd, np.fft.rfft(z, axis=0), n, 1.0 / dt)
+        prior = RoadPrior(gd, settings.longest_wavelength_m, settings.shortest_wavelength_m)
+        model = augmented_model(vehicle, speed, dt, prior, r)
+        band = recoverable_band(
+            model,
+            float(np.percentile(v[inside][moving_inside], 5)),
+            float(np.percentile(v[inside][moving_inside], 95)),
+            1.0 / dt,
+            max(contacts),
+            settings,
+        )
+        gains = steady_gains(model)
+        _, xs = filter_smooth(model, gains, z)
+        road = xs[:, ROAD]  # (nb, 4)
+        road_var = np.diag(gains.smoothed_covariance)[ROAD]
+        errors = posterior_error_draws(
+            transfer, gd * unit_psd, r * dt, n, 1.0 / dt, rng, settings.posterior_samples
+        )
+        samples = road[:, :, None] + errors.transpose(1, 2, 0)  # (nb, 4, draws)
+        # place on the grid: the block's moving samples, extended grid for the band-pass
+        xm = xb[moving]
+        keep = np.concatenate([[True], np.diff(xm) > 0])
+        xm = xm[keep]
+        lo_g = int(np.searchsorted(grid, xm[0] - wheelbase))
+        hi_g = int(np.searchsorted(grid, xm[-1], side="right"))
+        g = grid[lo_g:hi_g]
+        mine = (grid >= row.start_m) & (grid < row.end_m)
+        mine_local = mine[lo_g:hi_g]
+        for track, (front, rear) in TRACK_WHEELS.items():
+            est_f = _grid_values(xm, road[moving][keep][:, [front]], g)[:, 0]
+            est_r = _grid_values(xm - wheelbase, road[moving][keep][:, [rear]], g)[:, 0]
+            fused, var = _fuse(est_f, est_r, road_var[front], road_var[rear])
+            sam_f = _grid_values(xm, samples[moving][keep][:, front], g)
+            sam_r = _grid_values(xm - wheelbase, samples[moving][keep][:, rear], g)
+            sam, _ = _fuse(sam_f, sam_r, road_var[front], road_var[rear])
+            ok = np.isfinite(fused)
+            first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]))
+            span = slice(first, last)
+            filled = np.interp(g[span], g[span][ok[span]], fused[span][ok[span]])
+            limited = band_limit(filled - filled.mean(), dx, band, contact)
+            sam_span = sam[span]
+            sam_ok = np.isfinite(sam_span).all(axis=1)
+            sam_filled = np.stack(
+                [
+                    np.interp(g[span], g[span][sam_ok], sam_span[sam_ok, j])
+                    for j in range(sam.shape[1])
+                ]
+            )
+            sam_limited = band_limit(
+                sam_filled - sam_filled.mean(axis=1, keepdims=True), dx, band, contact
+            )
+            out_idx = np.arange(lo_g, hi_g)[span][mine_local[span]]
+            height[track][out_idx] = limited[mine_local[span]]
+            sd[track][out_idx] = np.sqrt(var[span][mine_local[span]])
+            draws[track][:, out_idx] = sam_limited[:, mine_local[span]]
+        section_of[mine] = int(row.section_id)
+        fits.append(
+            SectionFit(int(row.section_id), speed, gd, float(np.sqrt(r)), band, model, z.shape[0])
+        )
+    return RoadEstimate(grid, section_of, height, sd, draws, fits, lift_off, slow)
+
+
+# ---------------------------------------------------------------------------------- roughness
+def _iri_ranges(grid: np.ndarray, h: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+    ok = np.isfinite(h)
+    if ok.sum() < 2:
+        return np.full(starts.size, np.nan)
+    return iri(grid[ok], h[ok]).iri_in_ranges(starts, ends)
+
+
+def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[float, float]:
+    """ISO 8608 ``Gd(n0)`` (m^3) and waviness of a band-limited profile, fitted inside the band.
+
+    The fit band is ``[FIT_BAND_MARGIN / longest, 1 / (FIT_BAND_MARGIN shortest)]`` cycles/m,
+    away from the band-pass edges; Welch segments span four times its longest wave (or the
+    profile).
+    """
+    low = FIT_BAND_MARGIN / band.longest_m
+    high = 1.0 / (FIT_BAND_MARGIN * band.shortest_m)
+    h = h[np.isfinite(h)]
+    if h.size < 8:
+        return float("nan"), float("nan")
+    psd = displacement_psd(h, interval_m, lowest_cycles_per_m=low)
+    fit = fit_iso8608(psd, (low, high))
+    return fit.gd_n0_m3, fit.waviness
+
+
+def _interval(
+    value: float, draws: np.ndarray, systematic: float
+) -> tuple[float, float, float, float]:
+    """(low, high) of the 95 % interval and the draws' own (low, high), see
+    :func:`section_roughness`."""
+    q_low, q_high = (float(q) for q in np.nanquantile(draws, [0.025, 0.975]))
+    allowance = 1.96 * systematic * abs(value)
+    low = value - float(np.hypot(max(value - q_low, 0.0), allowance))
+    high = value + float(np.hypot(max(q_high - value, 0.0), allowance))
+    return low, high, q_low, q_high
+
+
+def section_roughness(
+    estimate: RoadEstimate,
+    sections: pd.DataFrame,
+    interval_m: float,
+    systematic_relative_sd: float = 0.0,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """IRI and ISO 8608 fit per section and track, IRI per interval, with 95 % intervals.
+
+    Per section: ``iri_m_per_km`` of the estimate (one Golden Car run per track over the whole
+    estimated profile, as the roughness stage does); ``iri_posterior_low_m_per_km`` /
+    ``iri_posterior_high_m_per_km``, the 2.5 / 97.5 % quantiles over the posterior draws;
+    ``iri_low_m_per_km`` / ``iri_high_m_per_km``, the 95 % interval: each side's distance from
+    the estimate to the draws' quantile combined in quadrature with
+    ``1.96 systematic_relative_sd IRI`` (what the posterior cannot see). Gd(n0) and waviness
+    fitted inside the band (:func:`iso8608_fit_in_band`) with the draws' 2.5 / 97.5 %
+    quantiles of Gd(n0); the class of the estimate's Gd(n0). Track ``mean``: the mean of the
+    two tracks (draw by draw for its interval). Per interval (``interval_m`` from each
+    section's start, the last one shorter): the same IRI columns.
+
+    Returns
+    -------
+    by_section, by_interval : DataFrame
+    """
+    grid = estimate.distance_m
+    dx = float(grid[1] - grid[0])
+    fits = {f.section_id: f for f in estimate.fits}
+    rows, interval_rows = [], []
+    est_rows = sections[sections["section_id"].isin(list(fits))]
+    starts = est_rows["start_m"].to_numpy(dtype=float)
+    ends = est_rows["end_m"].to_numpy(dtype=float)
+    i_starts, i_ends, i_section = [], [], []
+    for sid, a, b in zip(est_rows["section_id"], starts, ends, strict=True):
+        k = np.arange(a, b - 1e-9, interval_m)
+        i_starts += list(k)
+        i_ends += list(np.minimum(k + interval_m, b))
+        i_section += [int(sid)] * k.size
+    i_starts, i_ends = np.asarray(i_starts), np.asarray(i_ends)
+    value, draws_iri, value_i, draws_i = {}, {}, {}, {}
+    for track in TRACKS:
+        h = estimate.height_m[track]
+        value[track] = _iri_ranges(grid, h, starts, ends)
+        value_i[track] = _iri_ranges(grid, h, i_starts, i_ends)
+        samples = estimate.samples_m[track]
+        draws_iri[track] = np.array([_iri_ranges(grid, s, starts, ends) for s in samples])
+        draws_i[track] = np.array([_iri_ranges(grid, s, i_starts, i_ends) for s in samples])
+    for table in (value, value_i, draws_iri, draws_i):
+        table["mean"] = 0.5 * (table["left"] + table["right"])
+    for j, sid in enumerate(est_rows["section_id"]):
+        fit = fits[int(sid)]
+        inside = estimate.section_id == int(sid)
+        gds = {}
+        for track in TRACKS:
+            gd, waviness = iso8608_fit_in_band(estimate.height_m[track][inside], dx, fit.band)
+            draw_gd = np.array(
+                [iso8608_fit_in_band(s[inside], dx, fit.band)[0] for s in estimate.samples_m[track]]
+            )
+            gds[track] = (gd, waviness, draw_gd)
+        gds["mean"] = tuple(0.5 * (gds["left"][i] + gds["right"][i]) for i in range(3))
+        for track in (*TRACKS, MEAN_TRACK):
+            gd, waviness, draw_gd = gds[track]
+            low, high, q_low, q_high = _interval(
+                float(value[track][j]), draws_iri[track][:, j], systematic_relative_sd
+            )
+            low_g, high_g = np.nanquantile(draw_gd, [0.025, 0.975])
+            rows.append(
+                {
+                    SECTION_ID: int(sid),
+                    "track": track,
+                    "start_m": starts[j],
+                    "end_m": ends[j],
+                    "iri_m_per_km": float(value[track][j]),
+                    "iri_low_m_per_km": low,
+                    "iri_high_m_per_km": high,
+                    "iri_posterior_low_m_per_km": q_low,
+                    "iri_posterior_high_m_per_km": q_high,
+                    "gd_n0_m3": float(gd),
+                    "gd_n0_low_m3": float(low_g),
+                    "gd_n0_high_m3": float(high_g),
+                    "waviness": float(waviness),
+                    "iso8608_class": iso8608_class(gd) if np.isfinite(gd) else None,
+                    "band_shortest_m": fit.band.shortest_m,
+                    "band_longest_m": fit.band.longest_m,
+                    "band_shortest_reason": fit.band.shortest_reason,
+                    "band_longest_reason": fit.band.longest_reason,
+                    "speed_mps": fit.speed_mps,
+                    "prior_gd_n0_m3": fit.gd_n0_m3,
+                    "load_noise_sd_N": fit.noise_sd_N,
+                }
+            )
+    for i in range(i_starts.size):
+        for track in (*TRACKS, MEAN_TRACK):
+            low, high, q_low, q_high = _interval(
+                float(value_i[track][i]), draws_i[track][:, i], systematic_relative_sd
+            )
+            interval_rows.append(
+                {
+                    SECTION_ID: i_section[i],
+                    "start_m": i_starts[i],
+                    "end_m": i_ends[i],
+                    "track": track,
+                    "iri_m_per_km": float(value_i[track][i]),
+                    "iri_low_m_per_km": low,
+                    "iri_high_m_per_km": high,
+                    "iri_posterior_low_m_per_km": q_low,
+                    "iri_posterior_high_m_per_km": q_high,
+                }
+            )
+    return pd.DataFrame(rows), pd.DataFrame(interval_rows)

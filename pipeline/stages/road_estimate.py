@@ -1,0 +1,214 @@
+"""Stage ``road_estimate``: the road profile of both tracks estimated from the wheel loads.
+
+Reads the smoothed loads, the speed and distance (signals), the sections and, for the
+comparison, the drive's own profile and alignment; the vehicle is the identified one
+(``processed/identification/<drive>.yaml``) when it exists, else the drive's nominal vehicle
+file, and every table says which (``vehicle_source``: identified | nominal).
+
+Writes ``processed/road_estimate/<drive>.parquet`` (the band-limited profile on a regular grid
+of drive distance with its sd per point), ``processed/road_estimate_roughness/<drive>.parquet``
+(per section and track: the roughness table's columns, ``source`` = estimated, the 95 %
+intervals and the recoverable band) and ``processed/road_estimate_intervals/<drive>.parquet``
+(IRI per ``interval_m`` with intervals). Where the drive has a road profile (survey or on-car
+sensors), ``reference_iri_m_per_km`` is that profile's IRI band-limited to the same band, the
+only fair comparison: the estimate holds no waves outside the band.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline import schema
+from pipeline.config import PipelineConfig
+from pipeline.io.drive import read_drive_meta
+from pipeline.io.parquet import read_table, write_table
+from pipeline.io.vehicle import read_vehicle, read_vehicle_file
+from pipeline.paths import Paths
+from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
+from pipeline.road.roughness import ROUGHNESS_COLUMNS, roughness_by_section
+from pipeline.road_estimate.estimate import (
+    RoadEstimate,
+    band_limit,
+    estimate_road,
+    section_roughness,
+)
+from pipeline.stages.roughness import drive_distance
+
+STAGE = "road_estimate"
+SOURCE = "estimated"
+
+
+def reference_profile(
+    profile: pd.DataFrame, alignment: pd.DataFrame, estimate: RoadEstimate
+) -> dict[str, np.ndarray]:
+    """The drive's own profile per track on the estimate's grid, band-limited per section.
+
+    Survey distances are moved to the drive's axis through the alignment (its distance map
+    where there is one); each section's stretch is band-limited with that section's band (no
+    contact correction: the profile is the road itself), NaN outside the estimated sections.
+    """
+    x = drive_distance(profile[schema.DISTANCE].to_numpy(dtype=float), alignment)
+    grid = estimate.distance_m
+    dx = float(grid[1] - grid[0])
+    out = {}
+    for track in schema.TRACKS:
+        h = profile[schema.height(track)].to_numpy(dtype=float)
+        ok = np.isfinite(h) & np.isfinite(x)
+        on_grid = np.interp(grid, x[ok], h[ok], left=np.nan, right=np.nan)
+        limited = np.full(grid.size, np.nan)
+        for fit in estimate.fits:
+            inside = estimate.section_id == fit.section_id
+            lo, hi = np.flatnonzero(inside)[[0, -1]]
+            pad = round(2 * fit.band.longest_m / dx)
+            span = slice(max(lo - pad, 0), min(hi + 1 + pad, grid.size))
+            values = on_grid[span]
+            good = np.isfinite(values)
+            if good.sum() < 2:
+                continue
+            filled = np.interp(np.arange(values.size), np.flatnonzero(good), values[good])
+            limited[span] = np.where(
+                inside[span], band_limit(filled - filled.mean(), dx, fit.band), limited[span]
+            )
+        out[track] = limited
+    return out
+
+
+def _reference_iri(
+    grid: np.ndarray, heights: dict[str, np.ndarray], starts: np.ndarray, ends: np.ndarray
+) -> dict[str, np.ndarray]:
+    from pipeline.road.iri import iri
+
+    values = {}
+    for track, h in heights.items():
+        ok = np.isfinite(h)
+        values[track] = (
+            iri(grid[ok], h[ok]).iri_in_ranges(starts, ends)
+            if ok.sum() > 2
+            else np.full(starts.size, np.nan)
+        )
+    values["mean"] = 0.5 * (values["left"] + values["right"])
+    return values
+
+
+def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
+    """Run stage ``road_estimate`` for one drive."""
+    settings = config.road_estimate
+    meta = read_drive_meta(paths, drive_id)
+    identified = paths.identified_vehicle(drive_id)
+    if identified.is_file():
+        vehicle, vehicle_source = read_vehicle_file(identified), "identified"
+    else:
+        vehicle, vehicle_source = read_vehicle(paths, meta.vehicle_id), "nominal"
+    signals = read_table(
+        paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE, schema.SPEED]
+    )
+    smoothed = read_table(paths.table("smoothed", drive_id))
+    sections = read_table(paths.table("sections", drive_id))
+    loads = np.column_stack([smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS])
+    estimate = estimate_road(
+        signals[schema.TIME].to_numpy(),
+        signals[schema.DISTANCE].to_numpy(),
+        signals[schema.SPEED].to_numpy(),
+        loads,
+        sections,
+        vehicle,
+        settings,
+    )
+    by_section, by_interval = section_roughness(
+        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+    )
+    profile_frame = pd.DataFrame(
+        {
+            schema.DISTANCE: estimate.distance_m,
+            schema.SECTION_ID: estimate.section_id,
+            **{schema.height(t): estimate.height_m[t] for t in schema.TRACKS},
+            **{f"{t}_height_sd_m": estimate.height_sd_m[t] for t in schema.TRACKS},
+        }
+    )
+    estimated = profile_frame[profile_frame[schema.SECTION_ID] >= 0]
+    if len(by_section):
+        base = roughness_by_section(
+            estimated[[schema.DISTANCE, *(schema.height(t) for t in schema.TRACKS)]],
+            sections[sections[schema.SECTION_ID].isin(by_section[schema.SECTION_ID])],
+        )
+        extra = ["rms_height_m", "dominant_wavelength_m", "correlation_length_m"]
+        by_section = by_section.merge(
+            base[[schema.SECTION_ID, "track", *extra]], on=[schema.SECTION_ID, "track"]
+        )
+    # the drive's own road profile, in the same band, beside the estimate
+    reference = "none"
+    if meta.road is not None and paths.table("profile", drive_id).is_file():
+        reference = "onboard" if meta.road.axis_is_time else "survey"
+        heights = reference_profile(
+            read_table(paths.table("profile", drive_id)),
+            read_table(paths.table("alignment", drive_id)),
+            estimate,
+        )
+        for frame in (by_section, by_interval):
+            if len(frame):
+                values = _reference_iri(
+                    estimate.distance_m,
+                    heights,
+                    frame["start_m"].to_numpy(dtype=float),
+                    frame["end_m"].to_numpy(dtype=float),
+                )
+                frame["reference_iri_m_per_km"] = [
+                    values[t][i] for i, t in enumerate(frame["track"])
+                ]
+    for frame in (by_section, by_interval):
+        frame["source"] = SOURCE
+        frame["vehicle_source"] = vehicle_source
+        frame["reference_source"] = reference
+        if "reference_iri_m_per_km" not in frame.columns:
+            frame["reference_iri_m_per_km"] = np.nan
+    first = [c for c in ROUGHNESS_COLUMNS if c in by_section.columns]
+    by_section = by_section[
+        first + ["source"] + [c for c in by_section if c not in [*first, "source"]]
+    ]
+    skipped = sections[~sections[schema.SECTION_ID].isin([f.section_id for f in estimate.fits])]
+    rows: list[QualityRow] = [
+        quality_row(
+            STAGE,
+            "section not estimated",
+            schema.SECTION_ID,
+            sections[schema.SECTION_ID].isin(skipped[schema.SECTION_ID]).to_numpy(),
+            "dropped",
+            "too few samples at or above min_speed_mps",
+        ),
+        QualityRow(
+            STAGE,
+            "slow samples",
+            schema.SPEED,
+            "dropped" if estimate.slow_samples else "passed",
+            estimate.slow_samples,
+            len(signals),
+            detail=f"below {settings.min_speed_mps:g} m/s in the sections: not placed on the road",
+        ),
+        QualityRow(
+            STAGE,
+            "lift-off",
+            "loads",
+            "flagged" if estimate.lift_off_samples else "passed",
+            estimate.lift_off_samples,
+            len(signals),
+            detail="a wheel load below 5 % of its mean: the linear model does not hold there",
+        ),
+    ]
+    for fit in estimate.fits:
+        rows.append(
+            measured_row(
+                STAGE,
+                f"section {fit.section_id} band",
+                "band_longest_m",
+                fit.band.longest_m,
+                f"m; {fit.band.shortest_m:.3g}-{fit.band.longest_m:.3g} m "
+                f"({fit.band.shortest_reason} / {fit.band.longest_reason}); "
+                f"ML Gd(n0) {fit.gd_n0_m3:.3g} m^3, load noise sd {fit.noise_sd_N:.3g} N; "
+                f"vehicle {vehicle_source}",
+            )
+        )
+    write_table(paths.table("road_estimate", drive_id), profile_frame)
+    write_table(paths.table("road_estimate_roughness", drive_id), by_section)
+    write_table(paths.table("road_estimate_intervals", drive_id), by_interval)
+    write_table(paths.quality(STAGE, drive_id), quality_frame(rows))
