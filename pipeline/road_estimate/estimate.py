@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import scipy.fft
 import scipy.interpolate
 import scipy.optimize
 import scipy.signal
@@ -44,7 +45,8 @@ from pipeline.config import RoadEstimateSettings
 from pipeline.road.iri import iri
 from pipeline.road.psd import (
     ISO8608_N0_CYCLES_PER_M,
-    displacement_psd,
+    ProfilePsd,
+    default_segment_samples,
     fit_iso8608,
     iso8608_class,
 )
@@ -55,6 +57,7 @@ from pipeline.road_estimate.model import (
     RoadPrior,
     augmented_model,
     filter_smooth,
+    grouped_spectra,
     load_response,
     posterior_error_draws,
     road_psd,
@@ -73,6 +76,8 @@ MIN_BLOCK_SAMPLES = 2000
 #: The ISO 8608 fit of an estimate uses the band moved inside by this factor at both ends, away
 #: from the band-pass edges.
 FIT_BAND_MARGIN = 1.5
+#: Bins per group of the smoothed periodogram in the Whittle likelihood.
+WHITTLE_GROUP = 16
 #: Butterworth order of the band-pass (run twice: zero phase, half amplitude at the edges).
 BAND_ORDER = 4
 
@@ -204,10 +209,15 @@ def band_limit(
     """
     h = np.asarray(height_m, dtype=float)
     m = h.shape[-1]
-    mirrored = np.concatenate([h, h[..., ::-1]], axis=-1)
-    n = np.fft.rfftfreq(2 * m, interval_m)
-    out = np.fft.irfft(np.fft.rfft(mirrored, axis=-1) * band_response(n, band, contact_m), 2 * m)
-    return out[..., :m]
+    # held at the end value up to a fast transform length (a few samples beyond the data)
+    m_fast = m
+    while scipy.fft.next_fast_len(2 * m_fast, real=True) != 2 * m_fast:
+        m_fast += 1
+    padded = np.concatenate([h, np.repeat(h[..., -1:], m_fast - m, axis=-1)], axis=-1)
+    mirrored = np.concatenate([padded, padded[..., ::-1]], axis=-1)
+    n = np.fft.rfftfreq(2 * m_fast, interval_m)
+    spectrum = scipy.fft.rfft(mirrored, axis=-1) * band_response(n, band, contact_m)
+    return scipy.fft.irfft(spectrum, 2 * m_fast, axis=-1)[..., :m]
 
 
 def fit_hyperparameters(
@@ -216,22 +226,28 @@ def fit_hyperparameters(
     spectrum: np.ndarray,
     n: int,
     sample_rate_hz: float,
+    noise_floor_N2: float = 1.0,
 ) -> tuple[float, float]:
     """Maximum-likelihood ``Gd(n0)`` (m^3) and load noise variance ``r`` (N^2) per sample.
 
-    Whittle likelihood of the loads' DFT ``spectrum`` (nf, 4) of ``n`` samples; the prior PSD
-    is ``Gd(n0) * unit_prior_psd`` (the PSD for Gd(n0) = 1 m^3), the noise PSD ``r / fs``.
-    Nelder-Mead on ``(log Gd, log r)`` from ISO class C and the loads' high-frequency level.
+    Whittle likelihood of the loads' DFT ``spectrum`` (nf, 4) of ``n`` samples, the
+    periodogram averaged over groups of ``WHITTLE_GROUP`` bins; the prior PSD is
+    ``Gd(n0) * unit_prior_psd`` (the PSD for Gd(n0) = 1 m^3), the noise PSD ``r / fs``.
+    Nelder-Mead on ``(log Gd, log (r - noise_floor_N2))`` from ISO class C and the loads'
+    high-frequency level: ``r`` never falls below ``noise_floor_N2`` (the loads' own stated
+    variance; smoothed loads have little high-frequency noise left, and a filter that trusts
+    them exactly is ill-conditioned).
     """
+    model_spectra, periodogram = grouped_spectra(transfer, unit_prior_psd, spectrum, WHITTLE_GROUP)
     top = spectrum[-max(spectrum.shape[0] // 20, 2) :]
     r0 = max(float(np.mean(np.abs(top) ** 2)) / n, 1e-6)
 
     def cost(theta: np.ndarray) -> float:
         value = whittle_log_likelihood(
-            transfer,
-            np.exp(theta[0]) * unit_prior_psd,
-            np.exp(theta[1]) / sample_rate_hz,
-            spectrum,
+            model_spectra,
+            periodogram,
+            float(np.exp(theta[0])),
+            (noise_floor_N2 + float(np.exp(theta[1]))) / sample_rate_hz,
             n,
             sample_rate_hz,
         )
@@ -241,7 +257,15 @@ def fit_hyperparameters(
     result = scipy.optimize.minimize(
         cost, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 1e-7, "maxiter": 200}
     )
-    return float(np.exp(result.x[0])), float(np.exp(result.x[1]))
+    return float(np.exp(result.x[0])), noise_floor_N2 + float(np.exp(result.x[1]))
+
+
+def _fast_length_below(n: int) -> int:
+    """The largest length <= n that :func:`scipy.fft.next_fast_len` accepts (within 10 %)."""
+    for m in range(n, int(0.9 * n), -1):
+        if scipy.fft.next_fast_len(m, real=True) == m:
+            return m
+    return n
 
 
 def _grid_values(x: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -273,6 +297,7 @@ def estimate_road(
     sections: pd.DataFrame,
     vehicle: VehicleParameters,
     settings: RoadEstimateSettings,
+    load_sd_N: np.ndarray | None = None,
 ) -> RoadEstimate:
     """Estimate both tracks' profile from the wheel loads (module docstring).
 
@@ -287,6 +312,9 @@ def estimate_road(
     vehicle : VehicleParameters
         The car the loads were measured on.
     settings : RoadEstimateSettings
+    load_sd_N : ndarray, shape (n, 4), optional
+        Stated sd of the loads (the smoother's); their mean variance over a block is the
+        floor of the load noise variance (default 1 N^2).
 
     Returns
     -------
@@ -342,8 +370,12 @@ def estimate_road(
         moving = vb >= settings.min_speed_mps
         slow += int((~moving_inside).sum())
         speed = float(np.median(v[inside][moving_inside]))
+        noise_floor = 1.0
+        if load_sd_N is not None:
+            noise_floor = max(float(np.nanmean(np.asarray(load_sd_N)[block] ** 2)), 1.0)
         n = z.shape[0]
-        frequency = np.fft.rfftfreq(n, dt)
+        n_fft = scipy.fft.next_fast_len(n, real=True)
+        frequency = np.fft.rfftfreq(n_fft, dt)
         unit = augmented_model(
             vehicle,
             speed,
@@ -353,7 +385,17 @@ def estimate_road(
         )
         transfer = transfer_matrix(unit, frequency)
         unit_psd = road_psd(unit, frequency)
-        gd, r = fit_hyperparameters(transfer, unit_psd, np.fft.rfft(z, axis=0), n, 1.0 / dt)
+        # ML on the transform of the block itself (no zero padding): its own fast length
+        n_ml = _fast_length_below(n)
+        f_ml = np.fft.rfftfreq(n_ml, dt)
+        gd, r = fit_hyperparameters(
+            transfer_matrix(unit, f_ml),
+            road_psd(unit, f_ml),
+            scipy.fft.rfft(z[:n_ml], axis=0),
+            n_ml,
+            1.0 / dt,
+            noise_floor,
+        )
         prior = RoadPrior(gd, settings.longest_wavelength_m, settings.shortest_wavelength_m)
         model = augmented_model(vehicle, speed, dt, prior, r)
         band = recoverable_band(
@@ -427,17 +469,29 @@ def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[f
     """ISO 8608 ``Gd(n0)`` (m^3) and waviness of a band-limited profile, fitted inside the band.
 
     The fit band is ``[FIT_BAND_MARGIN / longest, 1 / (FIT_BAND_MARGIN shortest)]`` cycles/m,
-    away from the band-pass edges; Welch segments span four times its longest wave (or the
-    profile).
+    away from the band-pass edges; Welch segments as :func:`pipeline.road.psd.displacement_psd`
+    (spanning four times the fit band's longest wave, or the profile). ``h`` may be rows of
+    profiles (s, p): then arrays of shape (s,) are returned. Non-finite points (the ends of a
+    section the loads did not reach) are left out.
     """
     low = FIT_BAND_MARGIN / band.longest_m
     high = 1.0 / (FIT_BAND_MARGIN * band.shortest_m)
-    h = h[np.isfinite(h)]
-    if h.size < 8:
-        return float("nan"), float("nan")
-    psd = displacement_psd(h, interval_m, lowest_cycles_per_m=low)
-    fit = fit_iso8608(psd, (low, high))
-    return fit.gd_n0_m3, fit.waviness
+    rows = np.atleast_2d(np.asarray(h, dtype=float))
+    rows = rows[:, np.isfinite(rows).all(axis=0)]
+    nan = np.full(rows.shape[0], np.nan)
+    if rows.shape[1] < 8:
+        gd, waviness = nan, nan.copy()
+    else:
+        nperseg = default_segment_samples(rows.shape[1], interval_m, low)
+        n, p = scipy.signal.welch(
+            rows, fs=1.0 / interval_m, window="hann", nperseg=nperseg, detrend="linear", axis=-1
+        )
+        fits = [fit_iso8608(ProfilePsd(n, row, nperseg * interval_m), (low, high)) for row in p]
+        gd = np.array([f.gd_n0_m3 for f in fits])
+        waviness = np.array([f.waviness for f in fits])
+    if np.ndim(h) == 1:
+        return float(gd[0]), float(waviness[0])
+    return gd, waviness
 
 
 def _interval(
@@ -505,9 +559,7 @@ def section_roughness(
         gds = {}
         for track in TRACKS:
             gd, waviness = iso8608_fit_in_band(estimate.height_m[track][inside], dx, fit.band)
-            draw_gd = np.array(
-                [iso8608_fit_in_band(s[inside], dx, fit.band)[0] for s in estimate.samples_m[track]]
-            )
+            draw_gd, _ = iso8608_fit_in_band(estimate.samples_m[track][:, inside], dx, fit.band)
             gds[track] = (gd, waviness, draw_gd)
         gds["mean"] = tuple(0.5 * (gds["left"][i] + gds["right"][i]) for i in range(3))
         for track in (*TRACKS, MEAN_TRACK):

@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.linalg
 import scipy.signal
 
@@ -199,7 +200,15 @@ def steady_gains(model: AugmentedModel, smoother: bool = True) -> SteadyGains:
 
 
 def lyapunov(a: np.ndarray, w: np.ndarray, tolerance: float = 1e-13) -> np.ndarray:
-    """``X = A X A' + W`` for a stable ``A``, by doubling: ``X = sum_k A^k W A'^k``."""
+    """``X = A X A' + W`` for a stable ``A``, by doubling: ``X = sum_k A^k W A'^k``.
+
+    Raises
+    ------
+    ValueError
+        ``A`` is not stable (spectral radius >= 1).
+    """
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        raise ValueError("lyapunov: the matrix is not stable")
     x, ak = w.copy(), a.copy()
     for _ in range(64):
         step = ak @ x @ ak.T
@@ -382,25 +391,42 @@ def road_psd(model: AugmentedModel, frequency_hz: np.ndarray) -> np.ndarray:
     return model.process_intensity / ((omega2 + alpha**2) * (omega2 + beta**2))
 
 
+def grouped_spectra(
+    transfer: np.ndarray, unit_prior_psd: np.ndarray, spectrum: np.ndarray, group: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Model and periodogram matrices averaged over groups of ``group`` adjacent bins.
+
+    Returns ``M_g``, the mean of ``S~_w(f) G G^H`` (the load spectral matrix of the road for
+    Gd(n0) = 1 m^3), and ``P_g``, the mean of ``Z Z^H``, both (ng, 4, 4), over the bins
+    0 < f < fs/2. The Whittle likelihood needs only these (the smoothed periodogram form).
+    """
+    inner = slice(1, spectrum.shape[0] - 1)
+    g, z, w = transfer[inner], spectrum[inner], unit_prior_psd[inner]
+    ng = g.shape[0] // group
+    cut = ng * group
+    model = w[:cut, None, None] * (g[:cut] @ np.conj(g[:cut].transpose(0, 2, 1)))
+    periodogram = z[:cut, :, None] * np.conj(z[:cut, None, :])
+    model = model.reshape(ng, group, N_WHEELS, N_WHEELS).mean(axis=1)
+    periodogram = periodogram.reshape(ng, group, N_WHEELS, N_WHEELS).mean(axis=1)
+    return model, periodogram
+
+
 def whittle_log_likelihood(
-    transfer: np.ndarray,
-    prior_psd: np.ndarray,
+    model_spectra: np.ndarray,
+    periodogram: np.ndarray,
+    gd_n0_m3: float,
     noise_psd: float,
-    spectrum: np.ndarray,
     n: int,
     sample_rate_hz: float,
 ) -> float:
-    """Whittle log-likelihood (per bin) of loads with DFT ``spectrum`` (nf, 4).
+    """Whittle log-likelihood per bin from :func:`grouped_spectra`.
 
-    Load spectral matrix ``S_z = G S_w G^H + S_v I`` (two-sided, per Hz) at the bins 0 < f <
-    fs/2; the periodogram is ``Z Z^H / (n fs)``.
+    Load spectral matrix ``S_z = Gd(n0) M_g + S_v I`` (two-sided, per Hz); the periodogram
+    is ``P_g / (n fs)``; ``-mean(log det S_z + tr(S_z^-1 P_g) / (n fs))``.
     """
-    inner = slice(1, spectrum.shape[0] - 1)
-    g, z = transfer[inner], spectrum[inner]
-    sz = prior_psd[inner, None, None] * (g @ np.conj(g.transpose(0, 2, 1)))
-    sz = sz + noise_psd * np.eye(N_WHEELS)[None]
-    _sign, logdet = np.linalg.slogdet(sz)
-    quad = np.einsum("ki,ki->k", np.conj(z), np.linalg.solve(sz, z[:, :, None])[:, :, 0]).real
+    sz = gd_n0_m3 * model_spectra + noise_psd * np.eye(N_WHEELS)[None]
+    _, logdet = np.linalg.slogdet(sz)
+    quad = np.trace(np.linalg.solve(sz, periodogram), axis1=1, axis2=2).real
     return float(-np.mean(logdet.real + quad / (n * sample_rate_hz)))
 
 
@@ -417,14 +443,16 @@ def posterior_error_draws(
 
     The error of the (Wiener = steady RTS) smoother of ``w`` has the spectral matrix
     ``S_e = (S_w^-1 I + G^H G / S_v)^-1`` (two-sided, per Hz); each draw is synthesised on the
-    ``n`` bins of a real FFT (a circular, stationary Gaussian path with that spectrum).
+    bins of a real FFT of ``2 (nf - 1)`` points (a circular, stationary Gaussian path with that
+    spectrum) and cut to its first ``n`` samples.
     """
     g = transfer
     info = np.conj(g.transpose(0, 2, 1)) @ g / noise_psd
     info = info + (1.0 / prior_psd)[:, None, None] * np.eye(N_WHEELS)[None]
     se = np.linalg.inv(info)
     se = 0.5 * (se + np.conj(se.transpose(0, 2, 1)))
-    factor = np.linalg.cholesky(se)  # (nf, 4, 4)
+    values, vectors = np.linalg.eigh(se)
+    factor = vectors * np.sqrt(np.clip(values, 0.0, None))[:, None, :]  # (nf, 4, 4)
     nf = g.shape[0]
     white = (
         rng.standard_normal((count, nf, N_WHEELS)) + 1j * rng.standard_normal((count, nf, N_WHEELS))
@@ -432,8 +460,9 @@ def posterior_error_draws(
     white[:, 0] = white[:, 0].real * np.sqrt(2.0)
     if n % 2 == 0:
         white[:, -1] = white[:, -1].real * np.sqrt(2.0)
-    spectrum = np.einsum("kij,ckj->cki", factor, white) * np.sqrt(n * sample_rate_hz)
-    return np.fft.irfft(spectrum, n=n, axis=1)
+    n_fft = 2 * (nf - 1)
+    spectrum = np.einsum("kij,ckj->cki", factor, white) * np.sqrt(n_fft * sample_rate_hz)
+    return scipy.fft.irfft(spectrum, n=n_fft, axis=1)[:, :n]
 
 
 def load_response(model: AugmentedModel, frequency_hz: np.ndarray) -> np.ndarray:

@@ -114,6 +114,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         sections,
         vehicle,
         settings,
+        np.column_stack([smoothed[schema.load_sd(w)].to_numpy() for w in schema.WHEELS]),
     )
     by_section, by_interval = section_roughness(
         estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
