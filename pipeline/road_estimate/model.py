@@ -451,8 +451,11 @@ def posterior_error_draws(
     info = info + (1.0 / prior_psd)[:, None, None] * np.eye(N_WHEELS)[None]
     se = np.linalg.inv(info)
     se = 0.5 * (se + np.conj(se.transpose(0, 2, 1)))
-    values, vectors = np.linalg.eigh(se)
-    factor = vectors * np.sqrt(np.clip(values, 0.0, None))[:, None, :]  # (nf, 4, 4)
+    try:
+        factor = np.linalg.cholesky(se)  # (nf, 4, 4)
+    except np.linalg.LinAlgError:
+        values, vectors = np.linalg.eigh(se)
+        factor = vectors * np.sqrt(np.clip(values, 0.0, None))[:, None, :]
     nf = g.shape[0]
     white = (
         rng.standard_normal((count, nf, N_WHEELS)) + 1j * rng.standard_normal((count, nf, N_WHEELS))

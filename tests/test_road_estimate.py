@@ -1,0 +1,487 @@
+"""Road profile from the wheel loads: the filter's algebra, the band, and known truth.
+
+Truth comes from two generators: :mod:`pipeline.synth` (the pipeline's own 7-DOF car with
+line-contact tyres, ISO 8608 two-track roads) and one written here, independent of the
+pipeline: two half cars (one per track, equations written out below) simulated with
+``scipy.signal.lsim`` over a random road made here with its own PSD (waviness 2.5, tracks
+uncorrelated), a line-contact average done with a cumulative sum, AR(1) load noise and a
+gain error per gauge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.linalg
+import scipy.signal
+
+from pipeline.config import RoadEstimateSettings
+from pipeline.io.vehicle import read_vehicle_file
+from pipeline.road.iri import iri
+from pipeline.road.psd import ISO8608_GD_N0_M3, iso8608_class
+from pipeline.road_estimate.estimate import (
+    Band,
+    band_limit,
+    band_response,
+    estimate_road,
+    section_roughness,
+)
+from pipeline.road_estimate.model import (
+    ROAD,
+    RoadPrior,
+    augmented_model,
+    lyapunov,
+    posterior_error_draws,
+    riccati,
+    road_psd,
+    steady_gains,
+    transfer_matrix,
+)
+from pipeline.synth.drive import DriveSpec, synthesize_drive
+from pipeline.vehicle.tyre import contact_length_m, static_deflection_m
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
+GRID = 0.05
+AR = 0.8
+
+
+def _model(speed=22.0, gd=64e-6, r=400.0, vehicle=NOMINAL):
+    return augmented_model(vehicle, speed, 0.005, RoadPrior(gd, 80.0, 0.5), r)
+
+
+# ------------------------------------------------------------------------ filter algebra
+def test_riccati_solution_satisfies_the_filter_riccati_equation():
+    m = _model()
+    g = steady_gains(m)
+    phi, q, h = m.transition, m.process_covariance, m.observation
+    pp = g.predicted_covariance
+    s = h @ pp @ h.T + m.measurement_variance_N2 * np.eye(4)
+    rhs = phi @ pp @ phi.T - phi @ pp @ h.T @ np.linalg.solve(s, h @ pp @ phi.T) + q
+    assert np.abs(rhs - pp).max() < 1e-8 * np.abs(pp).max()
+    # the steady filter is stable and the smoother's gain too
+    closed = (np.eye(pp.shape[0]) - g.gain @ h) @ phi
+    assert np.max(np.abs(np.linalg.eigvals(closed))) < 1.0
+    assert np.max(np.abs(np.linalg.eigvals(g.smoother_gain))) < 1.0
+
+
+def test_doubling_solvers_agree_with_scipy_on_a_well_scaled_system():
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(6, 6))
+    a *= 0.9 / np.max(np.abs(np.linalg.eigvals(a)))
+    w = rng.normal(size=(6, 6))
+    w = w @ w.T
+    assert np.allclose(lyapunov(a, w), scipy.linalg.solve_discrete_lyapunov(a, w), rtol=1e-9)
+    h = rng.normal(size=(2, 6))
+    expected = scipy.linalg.solve_discrete_are(a.T, h.T, w, np.eye(2))
+    assert np.allclose(riccati(a, h, w), expected, rtol=1e-8, atol=1e-10)
+    with pytest.raises(ValueError):
+        lyapunov(1.1 * np.eye(2), np.eye(2))
+
+
+def test_frequency_domain_posterior_draws_have_the_rts_smoother_covariance():
+    # two computations of one posterior: the time-domain steady RTS covariance and the
+    # spectral matrix (S_w^-1 + G^H G / S_v)^-1 the draws are synthesised from. They agree on
+    # the total variance (dominated by the long waves the loads do not see) within 20 %; the
+    # draws come out 5-15 % low, and lower still in the 1-10 Hz band (see the stage docs)
+    m = _model()
+    n = 2**15
+    f = np.fft.rfftfreq(n, m.sample_interval_s)
+    draws = posterior_error_draws(
+        transfer_matrix(m, f),
+        road_psd(m, f),
+        m.measurement_variance_N2 * m.sample_interval_s,
+        n,
+        1.0 / m.sample_interval_s,
+        np.random.default_rng(0),
+        40,
+    )
+    expected = np.diag(steady_gains(m).smoothed_covariance)[ROAD]
+    ratio = draws.var(axis=(0, 1)) / expected
+    assert np.all((ratio > 0.8) & (ratio < 1.1)), ratio
+    # the prior alone (no loads: G = 0) is the stationary covariance of the road states
+    prior = posterior_error_draws(
+        0 * transfer_matrix(m, f), road_psd(m, f), 1.0, n, 200.0, np.random.default_rng(1), 40
+    )
+    stationary = np.diag(lyapunov(m.transition, m.process_covariance))[ROAD]
+    assert np.allclose(prior.var(axis=(0, 1)), stationary, rtol=0.1)
+
+
+def test_road_prior_has_the_iso8608_spectrum_inside_its_band():
+    speed, gd = 20.0, 256e-6
+    m = _model(speed=speed, gd=gd)
+    n = np.array([0.05, 0.1, 0.3])  # cycles/m, inside 1/80 .. 1/0.5
+    two_sided_time = road_psd(m, n * speed)
+    one_sided_distance = 2 * two_sided_time * speed
+    iso = gd * (0.1 / n) ** 2
+    lags = (1 + (1 / (80 * n)) ** 2) * (1 + (0.5 * n) ** 2)
+    assert np.allclose(one_sided_distance * lags, iso, rtol=1e-9)
+
+
+# ------------------------------------------------------------------------------- band
+def test_band_response_is_half_at_the_edges_and_undoes_the_contact_average_inside():
+    band = Band(0.5, 80.0, "settings", "settings")
+    edges = band_response(np.array([1 / 80.0, 1 / 0.5]), band)
+    assert np.allclose(edges, 0.5, atol=1e-12)
+    mid = np.array([0.1, 0.5])
+    assert np.allclose(band_response(mid, band), 1.0, atol=1e-3)
+    corrected = band_response(mid, band, contact_m=0.2)
+    assert np.allclose(corrected * np.sinc(mid * 0.2), band_response(mid, band))
+    # beyond the band nothing is amplified
+    assert band_response(np.array([4.0]), band, 0.2)[0] == band_response(np.array([4.0]), band)[0]
+    assert band_response(np.array([4.0]), band)[0] < 0.01
+
+
+def test_band_limit_removes_out_of_band_waves_and_keeps_those_inside():
+    x = np.arange(0, 2000, GRID)
+    inside = np.sin(2 * np.pi * x / 10.0)
+    outside = np.sin(2 * np.pi * x / 400.0) + 0.3 * np.sin(2 * np.pi * x / 0.2)
+    out = band_limit(inside + outside, GRID, Band(0.5, 80.0, "", ""))
+    core = slice(4000, -4000)
+    assert np.abs(out[core] - inside[core]).max() < 0.01
+
+
+# ------------------------------------------------------------------------- known truth
+def _fixed_sections(distance, length):
+    rows = []
+    for i, a in enumerate(np.arange(0.0, distance[-1] - 0.5 * length, length)):
+        b = min(a + length, distance[-1])
+        rows.append(
+            {
+                "section_id": i,
+                "start_m": a,
+                "end_m": b,
+                "start_index": int(np.searchsorted(distance, a)),
+                "end_index": int(np.searchsorted(distance, b)),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _compare(estimate, tables, true_heights):
+    """Estimated vs true IRI (truth band-limited per section with the section's band)."""
+    by_section, by_interval = tables
+    grid = estimate.distance_m
+    bands = {f.section_id: f.band for f in estimate.fits}
+    limited = {}
+    for track, h in true_heights.items():
+        out = np.full(grid.size, np.nan)
+        for sid, band in bands.items():
+            mine = estimate.section_id == sid
+            out[mine] = band_limit(h - h.mean(), GRID, band)[mine]
+        limited[track] = out
+
+    def truth(frame):
+        values = []
+        for row in frame.itertuples():
+            if row.track == "mean":
+                values.append(np.nan)
+                continue
+            h = limited[row.track]
+            ok = np.isfinite(h)
+            run = iri(grid[ok], h[ok])
+            values.append(run.iri_in_ranges(np.array([row.start_m]), np.array([row.end_m]))[0])
+        return np.array(values)
+
+    out = []
+    for frame in (by_section, by_interval):
+        frame = frame.assign(true_iri=truth(frame))
+        out.append(frame[frame["track"] != "mean"])
+    return out, limited
+
+
+def _coherence(estimate, limited, fits, min_speed_mps):
+    values = []
+    for fit in fits:
+        if fit.speed_mps < min_speed_mps:
+            continue
+        mine = estimate.section_id == fit.section_id
+        for track in ("left", "right"):
+            est, true = estimate.height_m[track][mine], limited[track][mine]
+            ok = np.isfinite(est) & np.isfinite(true)
+            f, c = scipy.signal.coherence(est[ok], true[ok], fs=1 / GRID, nperseg=2048)
+            band = (f >= 1 / 20.0) & (f <= 1.0)
+            values.append(float(c[band].min()))
+            # coherence is blind to the sign (a mirrored road has the same IRI too)
+            assert np.corrcoef(est[ok], true[ok])[0, 1] > 0.9
+    return values
+
+
+def _synth_case(road_class, seed, speeds, noise_sd=20.0, gain_sd=0.005, truth_rate_hz=400.0):
+    spec = DriveSpec(
+        "t", road_class=road_class, seed=seed, speeds_kmh=speeds, truth_rate_hz=truth_rate_hz
+    )
+    drive = synthesize_drive(spec, NOMINAL)
+    truth = drive.truth
+    rng = np.random.default_rng(seed + 100)
+    # gauge-like errors: a gain error per wheel and white noise
+    gains = 1 + gain_sd * rng.standard_normal(4)
+    loads = truth.load_N * gains + noise_sd * rng.standard_normal(truth.load_N.shape)
+    sections = _fixed_sections(truth.distance_m, 2000.0)
+    settings = RoadEstimateSettings()
+    estimate = estimate_road(
+        truth.time_s, truth.distance_m, truth.speed_mps, loads, sections, truth.vehicle, settings
+    )
+    tables = section_roughness(
+        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+    )
+    heights = {
+        t: np.interp(estimate.distance_m, truth.profile_distance_m, truth.profile_m[t])
+        for t in ("left", "right")
+    }
+    (by_section, by_interval), limited = _compare(estimate, tables, heights)
+    return estimate, by_section, by_interval, limited
+
+
+def _summary(by_section, by_interval):
+    err_s = (by_section["iri_m_per_km"] / by_section["true_iri"] - 1).abs()
+    err_i = (by_interval["iri_m_per_km"] / by_interval["true_iri"] - 1).abs()
+    cover = (by_section["iri_low_m_per_km"] <= by_section["true_iri"]) & (
+        by_section["true_iri"] <= by_section["iri_high_m_per_km"]
+    )
+    return err_s, err_i, cover
+
+
+@pytest.mark.parametrize(
+    ("road_class", "seed", "speeds"), [("B", 11, (60.0, 100.0)), ("D", 12, (40.0, 80.0))]
+)
+def test_synthetic_drives_iri_class_intervals_and_coherence(road_class, seed, speeds):
+    estimate, by_section, by_interval, limited = _synth_case(road_class, seed, speeds)
+    err_s, err_i, cover = _summary(by_section, by_interval)
+    assert err_s.max() < 0.10, (road_class, err_s.max())
+    assert err_i.max() < 0.15, (road_class, err_i.max())
+    assert cover.mean() >= 0.9
+    assert (by_section["iso8608_class"] == road_class).mean() >= 0.9
+    coherence = _coherence(estimate, limited, estimate.fits, 60 / 3.6 - 0.5)
+    assert coherence and min(coherence) > 0.9
+    # the band is stated on every row
+    assert by_section["band_shortest_m"].ge(0.5).all()
+    assert (by_section["band_longest_m"] <= 80.0).all()
+
+
+# ------------------------------------------------------------- independent generator
+def _half_car_matrices(m, i_y, a, b, mu_f, mu_r, ks_f, ks_r, cs_f, cs_r, kt_f, kt_r, ct_f, ct_r):
+    """State space of a half car (heave z, pitch theta, z_uf, z_ur), written out here.
+
+    Pitch positive lowers the front: the body at the front axle moves z - a theta, at the
+    rear z + b theta. Inputs [w_f, w_r, w_f', w_r'], outputs the two tyre forces.
+    """
+    mass = np.diag([m, i_y, mu_f, mu_r])
+    attach = np.array([[1.0, -a], [1.0, b]])  # body corner displacement per (z, theta)
+    ks, cs = np.diag([ks_f, ks_r]), np.diag([cs_f, cs_r])
+    kt, ct = np.diag([kt_f, kt_r]), np.diag([ct_f, ct_r])
+    stiff = np.block([[attach.T @ ks @ attach, -attach.T @ ks], [-ks @ attach, ks + kt]])
+    damp = np.block([[attach.T @ cs @ attach, -attach.T @ cs], [-cs @ attach, cs + ct]])
+    minv = np.linalg.inv(mass)
+    a_mat = np.block([[np.zeros((4, 4)), np.eye(4)], [-minv @ stiff, -minv @ damp]])
+    select = np.vstack([np.zeros((2, 2)), np.eye(2)])  # tyre forces act on the unsprung dofs
+    b_mat = np.vstack([np.zeros((4, 4)), minv @ select @ np.hstack([kt, ct])])
+    c_mat = np.hstack([np.zeros((2, 2)), -kt, np.zeros((2, 2)), -ct])
+    d_mat = np.hstack([kt, ct])
+    return a_mat, b_mat, c_mat, d_mat
+
+
+def _full_car_matrices(vehicle):
+    """State space of the 7-DOF car written out from Newton's laws, independent of pipeline.vehicle.
+
+    Coordinates: heave z (up), roll phi (lifts the left side), pitch theta (lowers the front),
+    wheel heights z_u (FL FR RL RR). Corner i sits at (x_i, y_i) from the CG (x forward, y
+    left); the body at corner i moves z + y_i phi - x_i theta. Suspension force on the body
+    f_i = -k (z_b,i - z_u,i) - c (z_b,i' - z_u,i'); tyre force k_t (w - z_u) + c_t (w' - z_u').
+    """
+    f, r = vehicle.front, vehicle.rear
+    a, b = vehicle.cg_to_front_axle_m, vehicle.cg_to_rear_axle_m
+    corners = [(a, f.half_track_m, f), (a, -f.half_track_m, f), (-b, r.half_track_m, r)]
+    corners.append((-b, -r.half_track_m, r))
+    n_dof = 7
+    mass = np.diag(
+        [
+            vehicle.sprung_mass_kg,
+            vehicle.roll_inertia_kg_m2,
+            vehicle.pitch_inertia_kg_m2,
+            *(c[2].unsprung_mass_kg for c in corners),
+        ]
+    )
+    stiff, damp = np.zeros((n_dof, n_dof)), np.zeros((n_dof, n_dof))
+    b_w, b_d = np.zeros((n_dof, 4)), np.zeros((n_dof, 4))
+    for i, (x_i, y_i, axle) in enumerate(corners):
+        # relative stroke z_b,i - z_u,i = e . q
+        e = np.zeros(n_dof)
+        e[:3] = (1.0, y_i, -x_i)
+        e[3 + i] = -1.0
+        stiff += axle.suspension_stiffness_N_per_m * np.outer(e, e)
+        damp += axle.suspension_damping_Ns_per_m * np.outer(e, e)
+        stiff[3 + i, 3 + i] += axle.tyre_stiffness_N_per_m
+        damp[3 + i, 3 + i] += axle.tyre_damping_Ns_per_m
+        b_w[3 + i, i] = axle.tyre_stiffness_N_per_m
+        b_d[3 + i, i] = axle.tyre_damping_Ns_per_m
+    minv = np.linalg.inv(mass)
+    a_mat = np.block([[np.zeros((n_dof, n_dof)), np.eye(n_dof)], [-minv @ stiff, -minv @ damp]])
+    b_mat = np.vstack([np.zeros((n_dof, 8)), minv @ np.hstack([b_w, b_d])])
+    kt = np.diag([c[2].tyre_stiffness_N_per_m for c in corners])
+    ct = np.diag([c[2].tyre_damping_Ns_per_m for c in corners])
+    c_mat = np.hstack([np.zeros((4, 3)), -kt, np.zeros((4, 3)), -ct])
+    d_mat = np.hstack([kt, ct])
+    return a_mat, b_mat, c_mat, d_mat
+
+
+def _test_road(length_m, dx, gd_n0, waviness, rng):
+    """A random track from its own PSD Gd(n0) (n / 0.1)^-w, by filtering white noise."""
+    n = int(length_m / dx)
+    white = rng.standard_normal(n)
+    freq = np.fft.rfftfreq(n, dx)
+    psd = np.zeros_like(freq)
+    ok = freq >= 0.005
+    psd[ok] = gd_n0 * (freq[ok] / 0.1) ** (-waviness)
+    # one-sided PSD G: a white sequence of variance 1 filtered by sqrt(G fs / 2)
+    return np.fft.irfft(np.fft.rfft(white) * np.sqrt(psd / (2 * dx)), n)
+
+
+def _independent_drive(speeds_kmh, seed, section_m=2000.0, dynamics="full_car"):
+    rng = np.random.default_rng(seed)
+    vehicle = replace(NOMINAL, vehicle_id="independent")
+    if dynamics == "half_cars":
+        vehicle = replace(
+            NOMINAL,
+            vehicle_id="half-cars",
+            # roll inertia m t^2, equal half tracks: the 7-DOF car nearest to two half cars
+            # (they still differ: the half cars pitch on their own, the car as one)
+            roll_inertia_kg_m2=NOMINAL.sprung_mass_kg * NOMINAL.front.half_track_m**2,
+            rear=replace(NOMINAL.rear, half_track_m=NOMINAL.front.half_track_m),
+        )
+    fs, dx = 200.0, 0.01
+    length = section_m * len(speeds_kmh) + 200.0
+    gd = ISO8608_GD_N0_M3["C"] * 0.8
+    tracks = {t: _test_road(length, dx, gd, 2.5, rng) for t in ("left", "right")}
+    road_x = np.arange(tracks["left"].size) * dx - 100.0
+    # speed: constant per section, smooth steps between
+    plan_x = np.arange(len(speeds_kmh) + 1) * section_m
+    distance, t_x = [0.0], 0.0
+    while distance[-1] < plan_x[-1]:
+        k = min(int(distance[-1] // section_m), len(speeds_kmh) - 1)
+        speed = speeds_kmh[k] / 3.6 * (1 + 0.01 * np.sin(0.2 * t_x))
+        distance.append(distance[-1] + speed / fs)
+        t_x += 1 / fs
+    x = np.asarray(distance)
+    time = np.arange(x.size) / fs
+    speed = np.gradient(x, time)
+    _a_mat, _b_mat, _c_mat, _d_mat = [], [], [], []
+    contact = {}
+    for axle, wheel in (("front", 0), ("rear", 2)):
+        static = vehicle.static_wheel_load_N[wheel]
+        ax = vehicle.axle(axle)
+        contact[axle] = float(
+            contact_length_m(
+                static_deflection_m(static, ax.tyre_stiffness_N_per_m), ax.tyre_radius_m
+            )
+        )
+
+    def line_average(h, length_m):
+        k = max(round(length_m / dx), 1)
+        c = np.concatenate([[0.0], np.cumsum(h)])
+        out = h.copy()
+        half = k // 2
+        out[half : h.size - k + half + 1] = (c[k:] - c[:-k]) / k
+        return out
+
+    w, wd = {}, {}
+    for side, (front_col, rear_col) in (("left", (0, 2)), ("right", (1, 3))):
+        w[front_col] = np.interp(x, road_x, line_average(tracks[side], contact["front"]))
+        w[rear_col] = np.interp(
+            x - vehicle.wheelbase_m, road_x, line_average(tracks[side], contact["rear"])
+        )
+    for k in range(4):
+        w[k] = w[k] - w[k][0]  # start at rest in equilibrium
+        wd[k] = np.gradient(w[k], time)
+    loads = np.empty((x.size, 4))
+    if dynamics == "full_car":
+        u = np.column_stack([*(w[k] for k in range(4)), *(wd[k] for k in range(4))])
+        _, loads, _ = scipy.signal.lsim(
+            scipy.signal.StateSpace(*_full_car_matrices(vehicle)), u, time
+        )
+    else:
+        f, r = vehicle.front, vehicle.rear
+        system = scipy.signal.StateSpace(
+            *_half_car_matrices(
+                vehicle.sprung_mass_kg / 2,
+                vehicle.pitch_inertia_kg_m2 / 2,
+                vehicle.cg_to_front_axle_m,
+                vehicle.cg_to_rear_axle_m,
+                f.unsprung_mass_kg,
+                r.unsprung_mass_kg,
+                f.suspension_stiffness_N_per_m,
+                r.suspension_stiffness_N_per_m,
+                f.suspension_damping_Ns_per_m,
+                r.suspension_damping_Ns_per_m,
+                f.tyre_stiffness_N_per_m,
+                r.tyre_stiffness_N_per_m,
+                f.tyre_damping_Ns_per_m,
+                r.tyre_damping_Ns_per_m,
+            )
+        )
+        for front_col, rear_col in ((0, 2), (1, 3)):
+            u = np.column_stack([w[front_col], w[rear_col], wd[front_col], wd[rear_col]])
+            _, y, _ = scipy.signal.lsim(system, u, time)
+            loads[:, front_col], loads[:, rear_col] = y[:, 0], y[:, 1]
+    static = vehicle.static_wheel_load_N
+    # measurement: gain error per gauge, AR(1) noise (correlated over ~25 ms)
+    noise = scipy.signal.lfilter([1.0], [1.0, -AR], 15.0 * rng.standard_normal(loads.shape), axis=0)
+    measured = (static + loads) * (1 + 0.005 * rng.standard_normal(4)) + noise
+    heights = {t: tracks[t] for t in tracks}
+    return vehicle, time, x, speed, measured, road_x, heights, gd
+
+
+def _independent_case(speeds, seed, dynamics):
+    vehicle, time, x, speed, loads, road_x, heights, gd = _independent_drive(
+        speeds, seed, dynamics=dynamics
+    )
+    sections = _fixed_sections(x, 2000.0)
+    settings = RoadEstimateSettings()
+    estimate = estimate_road(time, x, speed, loads, sections, vehicle, settings)
+    tables = section_roughness(
+        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+    )
+    true = {t: np.interp(estimate.distance_m, road_x, h) for t, h in heights.items()}
+    (by_section, by_interval), limited = _compare(estimate, tables, true)
+    return estimate, by_section, by_interval, limited, gd
+
+
+@pytest.mark.parametrize(("speeds", "seed"), [((60.0, 100.0), 5), ((40.0, 80.0), 6)])
+def test_independent_full_car_generator(speeds, seed):
+    estimate, by_section, by_interval, limited, gd = _independent_case(speeds, seed, "full_car")
+    err_s, err_i, cover = _summary(by_section, by_interval)
+    assert err_s.max() < 0.10, err_s.max()
+    assert err_i.max() < 0.15, err_i.max()
+    assert cover.mean() >= 0.9, by_section
+    # the class of the test road's own level (waviness 2.5, fitted inside the band)
+    assert (by_section["iso8608_class"] == iso8608_class(gd)).mean() >= 0.9
+    coherence = _coherence(estimate, limited, estimate.fits, 60 / 3.6 - 0.5)
+    assert coherence and min(coherence) > 0.9
+
+
+def test_half_cars_the_model_does_not_hold_stay_within_the_iri_goals():
+    # a car the 7-DOF model cannot represent (each track's half car pitches on its own): the
+    # IRI goals still hold; the intervals, which assume the model, are not checked here
+    _estimate, by_section, by_interval, _limited, gd = _independent_case(
+        (60.0, 100.0), 8, "half_cars"
+    )
+    err_s, err_i, _ = _summary(by_section, by_interval)
+    assert err_s.max() < 0.10, err_s.max()
+    assert err_i.max() < 0.15, err_i.max()
+    assert (by_section["iso8608_class"] == iso8608_class(gd)).mean() >= 0.9
+
+
+def test_bad_shapes_and_non_finite_loads_are_refused():
+    time = np.arange(100) / 200.0
+    with pytest.raises(ValueError):
+        estimate_road(
+            time, time, time, np.zeros((100, 3)), pd.DataFrame(), NOMINAL, RoadEstimateSettings()
+        )
+    loads = np.zeros((100, 4))
+    loads[5, 1] = np.nan
+    with pytest.raises(ValueError):
+        estimate_road(time, time, time, loads, pd.DataFrame(), NOMINAL, RoadEstimateSettings())
