@@ -34,10 +34,12 @@ from pipeline.road_estimate.model import (
     ROAD,
     RoadPrior,
     augmented_model,
+    filter_smooth,
     lyapunov,
     posterior_error_draws,
     riccati,
     road_psd,
+    simulate_prior,
     steady_gains,
     transfer_matrix,
 )
@@ -109,6 +111,20 @@ def test_frequency_domain_posterior_draws_have_the_rts_smoother_covariance():
     )
     stationary = np.diag(lyapunov(m.transition, m.process_covariance))[ROAD]
     assert np.allclose(prior.var(axis=(0, 1)), stationary, rtol=0.1)
+
+
+def test_smoother_error_on_paths_simulated_from_the_model_matches_its_covariance():
+    # Monte Carlo: paths and loads drawn from the model, smoothed; the error's variance per
+    # road state is the steady smoothed covariance (within the sampling scatter, 15 %)
+    m = _model(r=400.0)
+    gains = steady_gains(m)
+    states, loads = simulate_prior(m, 12000, np.random.default_rng(3), 24)
+    _, smoothed = filter_smooth(m, gains, loads)
+    error = (smoothed - states)[:, ROAD][1000:-1000]
+    ratio = error.var(axis=(0, 2)) / np.diag(gains.smoothed_covariance)[ROAD]
+    assert np.all(np.abs(ratio - 1) < 0.15), ratio
+    # and the smoother beats the filter and the prior
+    assert np.all(np.diag(gains.smoothed_covariance) <= np.diag(gains.filtered_covariance) + 1e-18)
 
 
 def test_road_prior_has_the_iso8608_spectrum_inside_its_band():

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 #: Cases in the order they run (the cheap ones first).
-CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "end_to_end")
+CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "road_estimate", "end_to_end")
 
 #: Environment variables that set the BLAS / OpenMP thread counts.
 THREAD_VARIABLES: tuple[str, ...] = (
@@ -63,6 +63,7 @@ TARGETS: tuple[Target, ...] = (
     Target("kalman", "ratio", ">=", 1000.0, "Kalman smoother vs filterpy batch_filter + RTS"),
     Target("vehicle", "ratio", ">=", 500.0, "7-DOF full car vs solve_ivp RK45 (rtol 1e-6)"),
     Target("iri", "ratio", ">=", 20.0, "IRI vs a plain Python loop of the same algorithm"),
+    Target("road_estimate", "ratio", ">=", 1.0, "simulate stage / road_estimate stage, one drive"),
     Target("end_to_end", "scaling_exponent", "<=", 1.1, "run --drive time ~ length^k"),
     Target(
         "end_to_end",

@@ -153,6 +153,8 @@ def input_hashes(paths: Paths, stage: str, drive_id: str) -> dict[str, str]:
     files = _files(paths.drive_dir(drive_id)) + _drive_references(
         paths, drive_id, calibrations=stage != "ingest"
     )
+    # the vehicle identified from the drive, where the identification has run
+    files += [p for p in [paths.identified_vehicle(drive_id)] if p.is_file()]
     order = list(PER_DRIVE_STAGES)
     for upstream in order[: order.index(stage)] if stage in order else order:
         if upstream in STAGE_OUTPUTS:

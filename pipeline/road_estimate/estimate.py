@@ -286,6 +286,8 @@ def _fuse(front: np.ndarray, rear: np.ndarray, var_front: float, var_rear: float
     out = np.where(np.isfinite(front), front, rear)
     out = np.where(both, (wf * np.nan_to_num(front) + wr * np.nan_to_num(rear)) / (wf + wr), out)
     var = np.where(both, 1.0 / (wf + wr), np.where(np.isfinite(front), var_front, var_rear))
+    if var.ndim > 1:
+        var = var[:, 0]
     return out, var
 
 
@@ -423,33 +425,30 @@ def estimate_road(
         g = grid[lo_g:hi_g]
         mine = (grid >= row.start_m) & (grid < row.end_m)
         mine_local = mine[lo_g:hi_g]
+        # one spline through the estimate and its draws; the rear wheel was at x - wheelbase
+        values = np.concatenate([road[:, :, None], samples], axis=2)[moving][keep]
+        spline = scipy.interpolate.CubicSpline(xm, values, axis=0, extrapolate=False)
+        at_front, at_rear = spline(g), spline(g + wheelbase)
         for track, (front, rear) in TRACK_WHEELS.items():
-            est_f = _grid_values(xm, road[moving][keep][:, [front]], g)[:, 0]
-            est_r = _grid_values(xm - wheelbase, road[moving][keep][:, [rear]], g)[:, 0]
-            fused, var = _fuse(est_f, est_r, road_var[front], road_var[rear])
-            sam_f = _grid_values(xm, samples[moving][keep][:, front], g)
-            sam_r = _grid_values(xm - wheelbase, samples[moving][keep][:, rear], g)
-            sam, _ = _fuse(sam_f, sam_r, road_var[front], road_var[rear])
-            ok = np.isfinite(fused)
+            both, var = _fuse(at_front[:, front], at_rear[:, rear], road_var[front], road_var[rear])
+            ok = np.isfinite(both).all(axis=1)
             first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]))
             span = slice(first, last)
-            filled = np.interp(g[span], g[span][ok[span]], fused[span][ok[span]])
-            limited = band_limit(filled - filled.mean(), dx, band, contact)
-            sam_span = sam[span]
-            sam_ok = np.isfinite(sam_span).all(axis=1)
-            sam_filled = np.stack(
-                [
-                    np.interp(g[span], g[span][sam_ok], sam_span[sam_ok, j])
-                    for j in range(sam.shape[1])
-                ]
-            )
-            sam_limited = band_limit(
-                sam_filled - sam_filled.mean(axis=1, keepdims=True), dx, band, contact
-            )
+            good = ok[span]
+            if good.all():
+                filled = both[span].T
+            else:  # a gap inside the span (a stop): bridged linearly
+                filled = np.stack(
+                    [
+                        np.interp(g[span], g[span][good], both[span][good, j])
+                        for j in range(both.shape[1])
+                    ]
+                )
+            limited = band_limit(filled - filled.mean(axis=1, keepdims=True), dx, band, contact)
             out_idx = np.arange(lo_g, hi_g)[span][mine_local[span]]
-            height[track][out_idx] = limited[mine_local[span]]
+            height[track][out_idx] = limited[0, mine_local[span]]
             sd[track][out_idx] = np.sqrt(var[span][mine_local[span]])
-            draws[track][:, out_idx] = sam_limited[:, mine_local[span]]
+            draws[track][:, out_idx] = limited[1:, mine_local[span]]
         section_of[mine] = int(row.section_id)
         fits.append(
             SectionFit(int(row.section_id), speed, gd, float(np.sqrt(r)), band, model, z.shape[0])
@@ -459,10 +458,19 @@ def estimate_road(
 
 # ---------------------------------------------------------------------------------- roughness
 def _iri_ranges(grid: np.ndarray, h: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+    """IRI (m/km) of ``[starts, ends)`` from one Golden Car run over the finite points."""
     ok = np.isfinite(h)
     if ok.sum() < 2:
         return np.full(starts.size, np.nan)
     return iri(grid[ok], h[ok]).iri_in_ranges(starts, ends)
+
+
+def _iri_both(grid, h, starts, ends, i_starts, i_ends):
+    """Sections' and intervals' IRI from one run."""
+    values = _iri_ranges(
+        grid, h, np.concatenate([starts, i_starts]), np.concatenate([ends, i_ends])
+    )
+    return values[: starts.size], values[starts.size :]
 
 
 def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[float, float]:
@@ -546,11 +554,12 @@ def section_roughness(
     value, draws_iri, value_i, draws_i = {}, {}, {}, {}
     for track in TRACKS:
         h = estimate.height_m[track]
-        value[track] = _iri_ranges(grid, h, starts, ends)
-        value_i[track] = _iri_ranges(grid, h, i_starts, i_ends)
-        samples = estimate.samples_m[track]
-        draws_iri[track] = np.array([_iri_ranges(grid, s, starts, ends) for s in samples])
-        draws_i[track] = np.array([_iri_ranges(grid, s, i_starts, i_ends) for s in samples])
+        value[track], value_i[track] = _iri_both(grid, h, starts, ends, i_starts, i_ends)
+        runs = [
+            _iri_both(grid, s, starts, ends, i_starts, i_ends) for s in estimate.samples_m[track]
+        ]
+        draws_iri[track] = np.array([r[0] for r in runs])
+        draws_i[track] = np.array([r[1] for r in runs])
     for table in (value, value_i, draws_iri, draws_i):
         table["mean"] = 0.5 * (table["left"] + table["right"])
     for j, sid in enumerate(est_rows["section_id"]):

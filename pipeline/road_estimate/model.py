@@ -313,25 +313,6 @@ def _apply(matrix: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.tensordot(values, matrix, axes=([1], [1])).transpose(0, 2, 1)
 
 
-def innovation_log_likelihood(model: AugmentedModel, z: np.ndarray, burn_in: int = 0) -> float:
-    """Gaussian log-likelihood of loads ``z`` (n, 4) under the steady-state filter, per sample.
-
-    The first ``burn_in`` innovations (the start-up transient) are left out.
-    """
-    gains = steady_gains(model, smoother=False)
-    phi, h, k = model.transition, model.observation, gains.gain
-    # x_p[k+1] = Phi (I - K H) x_p[k] + Phi K z[k]
-    xp = recursion(phi @ (np.eye(N_STATES) - k @ h), z @ (phi @ k).T)
-    predicted = np.vstack([np.zeros((1, N_STATES)), xp[:-1]]) @ h.T
-    e = (z - predicted)[burn_in:]
-    s = gains.innovation_covariance
-    sign, logdet = np.linalg.slogdet(s)
-    if sign <= 0:
-        return -np.inf
-    quad = np.einsum("ki,ij,kj->k", e, np.linalg.inv(s), e)
-    return float(-0.5 * np.mean(quad + logdet + N_WHEELS * np.log(2 * np.pi)))
-
-
 def simulate_prior(
     model: AugmentedModel, n: int, rng: np.random.Generator, columns: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -374,10 +355,20 @@ def transfer_matrix(model: AugmentedModel, frequency_hz: np.ndarray) -> np.ndarr
     cf = h[:, :N_VEHICLE]
     dd = h[:, N_VEHICLE + N_WHEELS :]
     dw = h[:, ROAD] + alpha * dd
-    s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)[:, None, None]
-    lhs = s * np.eye(N_VEHICLE)[None] - a[None]
-    x = np.linalg.solve(lhs, bw[None] + s * bd[None])
-    return cf[None] @ x + dw[None] + s * dd[None]
+    s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
+    lam, v = np.linalg.eig(a)
+    if np.linalg.cond(v) < _MAX_MODAL_CONDITION:
+        # (sI - A)^-1 = V diag(1 / (s - lambda)) V^-1: a sum over the modes, O(nf) work
+        left = cf @ v  # (4, 14)
+        right_w, right_d = np.linalg.solve(v, bw), np.linalg.solve(v, bd)  # (14, 4)
+        weight = 1.0 / (s[:, None] - lam[None, :])  # (nf, 14)
+        g = np.einsum("im,km,mj->kij", left, weight, right_w)
+        g += np.einsum("im,km,mj->kij", left, weight * s[:, None], right_d)
+    else:
+        lhs = s[:, None, None] * np.eye(N_VEHICLE)[None] - a[None]
+        x = np.linalg.solve(lhs, bw[None] + s[:, None, None] * bd[None])
+        g = cf[None] @ x
+    return g + dw[None] + s[:, None, None] * dd[None]
 
 
 def road_psd(model: AugmentedModel, frequency_hz: np.ndarray) -> np.ndarray:
