@@ -230,6 +230,7 @@ stages:
       - processed/quality/smooth
       - processed/quality/segment
       - processed/quality/simulate
+      - processed/quality/road_estimate
       - raw/drives
       - pipeline/stages/report.py
       - pipeline/report

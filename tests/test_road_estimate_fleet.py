@@ -10,7 +10,6 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 from test_road_estimate import _coherence, _summary, _synth_case
@@ -113,4 +112,4 @@ def test_stage_on_a_processed_drive_with_and_without_the_identified_vehicle(tmp_
     nominal_error = (nominal["iri_m_per_km"] / table["reference_iri_m_per_km"] - 1).abs().mean()
     truth_error = (table["iri_m_per_km"] / table["reference_iri_m_per_km"] - 1).abs().mean()
     print(f"mean |IRI error| nominal car {nominal_error:.4f}, truth car {truth_error:.4f}")
-    assert np.isfinite(nominal_error)
+    assert truth_error < nominal_error
