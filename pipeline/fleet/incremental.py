@@ -42,6 +42,12 @@ STAGE_OUTPUTS: dict[str, tuple[tuple[str, str], ...]] = {
     "identify": (("identification", ""),),
     "roughness": (("table", "roughness"), ("table", "roughness_intervals")),
     "simulate": (("table", "simulated"), ("quality", "simulate")),
+    "road_estimate": (
+        ("table", "road_estimate"),
+        ("table", "road_estimate_roughness"),
+        ("table", "road_estimate_intervals"),
+        ("quality", "road_estimate"),
+    ),
     "compare": (("table", "comparison"), ("metrics", "")),
     "report": (("report", ""),),
 }
@@ -152,6 +158,8 @@ def input_hashes(paths: Paths, stage: str, drive_id: str) -> dict[str, str]:
     files = _files(paths.drive_dir(drive_id)) + _drive_references(
         paths, drive_id, calibrations=stage != "ingest"
     )
+    # the vehicle identified from the drive, where the identification has run
+    files += [p for p in [paths.identified_vehicle(drive_id)] if p.is_file()]
     order = list(PER_DRIVE_STAGES)
     for upstream in order[: order.index(stage)] if stage in order else order:
         if upstream in STAGE_OUTPUTS:
