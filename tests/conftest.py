@@ -1,4 +1,4 @@
-"""Shared test fixtures: the repository root, the shared reference folder, a raw-drive sandbox."""
+"""Shared test fixtures: the repository root, the reference data (tests/data), a sandbox."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+#: Reference data copied into the repository (tests/data/README.md), so a clone tests itself.
+REFERENCE_DATA = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ from pipeline.errors import InputError
 from pipeline.io.erd import write_erd
 from pipeline.road.iri import iri
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "road"
+REFERENCE = Path(__file__).resolve().parent / "data" / "road"
 
 
 def _run(argv: list[str], capsys) -> tuple[int, str]:

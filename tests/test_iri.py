@@ -21,7 +21,7 @@ from pipeline.road.iri import (
     mri,
 )
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "road"
+REFERENCE = Path(__file__).resolve().parent / "data" / "road"
 
 PUBLISHED_ST = np.array(
     [
