@@ -1,19 +1,30 @@
-# One stage per step, each over all drives in params.yaml (looping inside Python).
-# Paths here must agree with pipeline/paths.py (tests/test_dvc_contract.py checks it).
+# GENERATED from pipeline/registry.py by `python -m pipeline.registry`: do not edit by hand
+# (tests/test_dvc_contract.py fails when this file and the registry differ).
+# One stage per step, each over all drives in params.yaml (looping inside Python); code deps
+# are the files of the modules each stage imports.
 stages:
   ingest:
     cmd: python -m pipeline stage ingest
     deps:
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/ingest.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/erd.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
+      - pipeline/paths.py
       - pipeline/preprocess.py
       - pipeline/quality.py
-      - pipeline/io
-      - pipeline/segmentation/distance.py
-      - pipeline/config.py
-      - pipeline/paths.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/ingest.py
     params:
       - drives
       - ingest
@@ -28,12 +39,22 @@ stages:
     cmd: python -m pipeline stage calibrate
     deps:
       - raw/calibration
-      - pipeline/stages/calibrate.py
-      - pipeline/calibration
-      - pipeline/io
-      - pipeline/report/calibration.py
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/calibration/__init__.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
       - pipeline/paths.py
+      - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/calibrate.py
     params:
       - calibration
     outs:
@@ -45,16 +66,33 @@ stages:
       - processed/calibration
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/loads.py
-      - pipeline/wheel_loads.py
-      - pipeline/calibration
-      - pipeline/vehicle/parameters.py
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/calibration/__init__.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/inverse.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/loads.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/wheel_loads.py
     params:
       - drives
+      - smoothing.standstill_speed_mps
     outs:
       - processed/loads:
           persist: true
@@ -65,12 +103,22 @@ stages:
     deps:
       - processed/loads
       - processed/signals
-      - pipeline/stages/smooth.py
-      - pipeline/smoothing
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/parquet.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/smoothing/__init__.py
+      - pipeline/smoothing/estimate.py
+      - pipeline/smoothing/fast.py
+      - pipeline/smoothing/models.py
+      - pipeline/smoothing/spikes.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/smooth.py
+      - pipeline/wheel_loads.py
     params:
       - drives
       - smoothing
@@ -87,16 +135,38 @@ stages:
       - processed/profile
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/segment.py
-      - pipeline/segmentation
-      - pipeline/vehicle
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/analysis/__init__.py
+      - pipeline/analysis/matched.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/alignment.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/segmentation/drive_alignment.py
+      - pipeline/segmentation/sections.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/segment.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
     params:
       - drives
       - segmentation
+      - alignment
     outs:
       - processed/sections:
           persist: true
@@ -110,12 +180,22 @@ stages:
       - processed/profile
       - processed/sections
       - processed/alignment
-      - pipeline/stages/roughness.py
-      - pipeline/road
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/parquet.py
       - pipeline/paths.py
+      - pipeline/road/__init__.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/roughness.py
     params:
       - drives
       - roughness
@@ -133,17 +213,42 @@ stages:
       - processed/alignment
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/simulate.py
-      - pipeline/vehicle
+      - pipeline/__init__.py
+      - pipeline/analysis/__init__.py
       - pipeline/analysis/matched.py
       - pipeline/analysis/tyre_effects.py
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
+      - pipeline/road/__init__.py
+      - pipeline/road/psd.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/simulate.py
+      - pipeline/synth/__init__.py
+      - pipeline/synth/road.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
+      - pipeline/vehicle/tyre_stats.py
     params:
       - drives
       - simulation
+      - comparison.reference_model
+      - comparison.reference_tyre_model
     outs:
       - processed/simulated:
           persist: true
@@ -158,15 +263,28 @@ stages:
       - processed/simulated
       - processed/sections
       - processed/roughness
+      - processed/quality/loads
       - raw/drives
       - raw/vehicles
-      - processed/quality/loads
-      - pipeline/stages/compare.py
-      - pipeline/analysis
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/analysis/__init__.py
+      - pipeline/analysis/compare.py
+      - pipeline/analysis/rainflow.py
+      - pipeline/analysis/statistics.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/compare.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/parameters.py
     params:
       - drives
       - comparison
@@ -189,24 +307,47 @@ stages:
       - processed/roughness
       - processed/roughness_intervals
       - processed/simulated
-      - processed/tyre_effects
       - processed/comparison
       - processed/calibration
-      - processed/metrics
       - processed/quality/ingest
       - processed/quality/loads
       - processed/quality/smooth
       - processed/quality/segment
       - processed/quality/simulate
       - raw/drives
-      - pipeline/stages/report.py
-      - pipeline/report
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/analysis/__init__.py
+      - pipeline/analysis/compare.py
+      - pipeline/analysis/rainflow.py
+      - pipeline/analysis/statistics.py
+      - pipeline/calibration/__init__.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/inverse.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/report/__init__.py
+      - pipeline/report/calibration.py
+      - pipeline/report/decimate.py
+      - pipeline/report/drive.py
+      - pipeline/report/figures.py
+      - pipeline/report/html.py
       - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/report.py
     params:
       - drives
+      - comparison.reference_model
+      - comparison.reference_tyre_model
     outs:
       - reports/drives:
           persist: true
@@ -216,21 +357,33 @@ stages:
     cmd: python -m pipeline stage fleet
     deps:
       - processed/comparison
-      - processed/roughness
-      - processed/sections
-      - processed/metrics
-      - pipeline/stages/fleet.py
-      - pipeline/analysis
-      - pipeline/report
-      - pipeline/io
-      - pipeline/config.py
+      - raw/drives
+      - pipeline/__init__.py
+      - pipeline/analysis/__init__.py
+      - pipeline/analysis/fleet.py
+      - pipeline/errors.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/report/__init__.py
+      - pipeline/report/decimate.py
+      - pipeline/report/figures.py
+      - pipeline/report/fleet.py
+      - pipeline/report/html.py
+      - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/fleet.py
     params:
       - drives
+      - comparison.reference_model
+      - comparison.reference_tyre_model
     outs:
       - reports/fleet
 
-# PNG figures of the reports, for `dvc plots show` / `dvc plots diff` (images are shown as they are).
+# PNG figures of the reports, for `dvc plots show` / `dvc plots diff` (images shown as they are).
 plots:
   - reports/drives
   - reports/fleet

@@ -1,7 +1,7 @@
 """Every path the pipeline reads or writes, in one place.
 
-Nothing else builds a path string. ``dvc.yaml`` declares the same folders; a test checks that
-the two agree. Drive and gauge ids are checked so that no path escapes the repository.
+Nothing else builds a path string. The stage folders come from :mod:`pipeline.registry`, which
+also generates ``dvc.yaml``. Drive and gauge ids are checked so that no path escapes the repository.
 """
 
 from __future__ import annotations
@@ -10,27 +10,15 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipeline import registry
 from pipeline.errors import InputError
 
 _ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
-#: Stage output folders under ``processed/``, one file per drive in each.
-PER_DRIVE_TABLES: tuple[str, ...] = (
-    "signals",
-    "profile",
-    "loads",
-    "smoothed",
-    "sections",
-    "roughness",
-    "roughness_intervals",
-    "simulated",
-    "comparison",
-    "alignment",
-    "tyre_effects",
-)
-
-#: Stages that write a quality table (``processed/quality/<stage>/<drive>.parquet``).
-QUALITY_STAGES: tuple[str, ...] = ("ingest", "loads", "smooth", "segment", "simulate")
+#: Stage output folders under ``processed/`` (one file per drive in each) and the stages that
+#: write a quality table (``processed/quality/<stage>/<drive>.parquet``): from the registry.
+PER_DRIVE_TABLES: tuple[str, ...] = registry.PER_DRIVE_TABLES
+QUALITY_STAGES: tuple[str, ...] = registry.QUALITY_STAGES
 
 
 def check_id(value: str, what: str, where: str = "") -> str:

@@ -6,8 +6,6 @@ into each Parquet field's metadata (key ``unit``).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 WHEELS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
 TRACKS: tuple[str, ...] = ("left", "right")
 #: Track under each wheel.
@@ -78,7 +76,11 @@ LOADS_COLUMNS: tuple[str, ...] = (
 )
 
 
-def wheel_columns(kind: str, wheels: Iterable[str] = WHEELS) -> list[str]:
-    """Columns of one kind (``"load"``, ``"load_sd"``, ``"volt"``) for each wheel."""
-    makers = {"load": load, "load_sd": load_sd, "volt": volt}
-    return [makers[kind](w) for w in wheels]
+#: The identifiers of a simulated combination in ``simulated`` (and the tables built from it).
+MODEL = "model"
+TYRE_MODEL = "tyre_model"
+
+
+def combination_filter(model: str, tyre_model: str) -> list[tuple[str, str, str]]:
+    """The ``read_table`` filter of one (vehicle model, tyre model) of ``simulated``."""
+    return [(MODEL, "=", model), (TYRE_MODEL, "=", tyre_model)]

@@ -1,14 +1,22 @@
-"""dvc.yaml and the code agree: stage names, commands, outputs and params sections."""
+"""dvc.yaml, the registry and the code agree: stages, commands, deps, outputs and params."""
 
 from __future__ import annotations
 
+import ast
+import json
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
+from pipeline import registry
 from pipeline.config import load_config
 from pipeline.paths import PER_DRIVE_TABLES, QUALITY_STAGES, Paths
-from pipeline.stages import STAGE_ORDER
+from pipeline.registry import STAGE_ORDER
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,6 +32,11 @@ def _outs(stage: dict) -> list[str]:
     return outs
 
 
+def test_dvc_yaml_is_the_one_the_registry_generates():
+    """To the last dep: run ``python -m pipeline.registry`` after changing a stage."""
+    assert (ROOT / "dvc.yaml").read_text(encoding="utf-8") == registry.dvc_yaml()
+
+
 def test_stages_match_the_code():
     stages = _dvc()
     assert list(stages) == list(STAGE_ORDER)
@@ -34,6 +47,28 @@ def test_stages_match_the_code():
             # outputs of earlier stages need not exist yet (a fresh clone has none)
             if not dep.startswith(("processed/", "reports/")):
                 assert (ROOT / dep).exists(), (name, dep)
+
+
+def test_code_deps_are_the_modules_each_stage_imports_and_nothing_that_runs_work():
+    """No re-exporting package ``__init__`` drags unrelated code in: the alignment is code of
+    segment (and what reads its results through the distance map) only, not of ingest, loads
+    or smooth; no stage's code holds the executor, the commands or another stage."""
+    for name in STAGE_ORDER:
+        files = {p.relative_to(ROOT).as_posix() for p in registry.code_files(name)}
+        assert f"pipeline/stages/{name}.py" in files
+        others = {f"pipeline/stages/{s}.py" for s in STAGE_ORDER if s != name}
+        assert not files & others, (name, files & others)
+        assert not any(f.startswith(("pipeline/fleet/", "pipeline/commands/")) for f in files)
+        assert "pipeline/cli.py" not in files and "pipeline/registry.py" not in files
+    for name in ("ingest", "loads", "smooth"):
+        files = {p.name for p in registry.code_files(name)}
+        assert "alignment.py" not in files and "sections.py" not in files, name
+    for init in ROOT.glob("pipeline/**/__init__.py"):
+        if init.parent.name == "pipeline":
+            continue
+        tree = ast.parse(init.read_text(encoding="utf-8"))
+        imports = [n for n in ast.walk(tree) if isinstance(n, ast.Import | ast.ImportFrom)]
+        assert imports == [], f"{init.relative_to(ROOT)} imports (a re-export?)"
 
 
 def test_outputs_are_the_paths_the_code_writes():
@@ -65,12 +100,91 @@ def test_outputs_are_declared_once_and_consumed_after_they_are_made():
             made[out] = name
 
 
+def _source(name: str) -> str:
+    return (ROOT / "pipeline" / "stages" / f"{name}.py").read_text(encoding="utf-8")
+
+
+def test_declared_data_deps_are_what_each_stage_module_reads():
+    """Every ``paths.table("t", ...)`` / ``paths.quality("s", ...)`` of a stage module is a
+    declared dep or output, and every declared ``processed/`` dep is named in the module."""
+    for entry in registry.STAGES:
+        source = _source(entry.name)
+        tree = ast.parse(source)
+        own = {o.path for o in entry.outs}
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr in ("table", "quality")
+                and node.args
+                and isinstance(node.args[0], ast.Constant)
+            ):
+                folder = "processed/" + ("quality/" if node.func.attr == "quality" else "")
+                assert folder + node.args[0].value in set(entry.deps) | own, (entry.name, node)
+        for dep in entry.deps:
+            kind, name = registry.out_kind(dep)
+            if kind == "table":
+                assert f'"{name}"' in source, (entry.name, dep)
+            elif kind == "quality":
+                assert f'"{name}"' in source or "QUALITY_STAGES" in source, (entry.name, dep)
+            elif kind == "calibration":
+                assert "calibration_json" in source, (entry.name, dep)
+            elif kind == "metrics":
+                assert "paths.metrics(" in source, (entry.name, dep)
+        uses_meta = "read_drive_meta" in source
+        assert uses_meta == ("raw/drives" in entry.deps), entry.name
+        if "read_vehicle" in source:
+            assert "raw/vehicles" in entry.deps, entry.name
+
+
+def _config_reads(tree: ast.AST) -> set[str]:
+    """``config.<section>[.<key>]`` chains of a module, as ``section`` or ``section.key``."""
+    parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+    found = set()
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "config"
+        ):
+            parent = parents.get(node)
+            if isinstance(parent, ast.Attribute) and parent.value is node:
+                found.add(f"{node.attr}.{parent.attr}")
+            else:
+                found.add(node.attr)
+    return found
+
+
+def test_declared_params_are_what_each_stage_module_reads():
+    """Per key where a stage reads single keys; a whole section where it passes the section on.
+    ``fleet`` (how work runs, not what it computes) is read by no stage's results."""
+    for entry in registry.STAGES:
+        if entry.name == "calibrate":  # run_stage passes it config.calibration
+            assert entry.params == ("calibration",)
+            continue
+        reads = {r for r in _config_reads(ast.parse(_source(entry.name))) if r != "fleet"}
+        declared = set(entry.params)
+        for read in reads:
+            section = read.split(".")[0]
+            assert read in declared or section in declared, (entry.name, read)
+        for item in declared - {"drives"}:
+            assert item in reads or any(r.startswith(item + ".") for r in reads), (
+                entry.name,
+                item,
+            )
+        if any(r.startswith("drives") for r in reads) or entry.per_drive:
+            assert "drives" in declared, entry.name
+
+
 def test_params_sections_exist_and_load():
     config = load_config(ROOT / "params.yaml")
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     for stage in _dvc().values():
-        for section in stage.get("params", []):
+        for entry in stage.get("params", []):
+            section, _, key = entry.partition(".")
             assert section in params
+            if key:
+                assert key in params[section], entry
     assert config.drives == tuple(params["drives"])
     for drive in config.drives:
         assert (ROOT / "raw" / "drives" / drive / "drive.yaml").is_file()
@@ -78,12 +192,8 @@ def test_params_sections_exist_and_load():
 
 def test_no_cached_output_is_tracked_by_git():
     """dvc repro refuses to write an output that git tracks (a fresh clone would fail)."""
-    import subprocess
-
     listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
     if listed.returncode != 0:
-        import pytest
-
         pytest.skip("not a git checkout")
     tracked = set(listed.stdout.split())
     for name, stage in _dvc().items():
@@ -91,3 +201,73 @@ def test_no_cached_output_is_tracked_by_git():
             out = entry if isinstance(entry, str) else next(iter(entry))
             inside = [f for f in tracked if f == out or f.startswith(out + "/")]
             assert inside == [], (name, out, inside[:3])
+
+
+# every params key in turn: exactly the stages reading it are stale --------------------------
+def _changed(value):
+    """A different value of the same type."""
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int | float):
+        return value * 1.5 + 1
+    if isinstance(value, str):
+        return value + "_changed"
+    if isinstance(value, list):
+        return value[:-1] if len(value) > 1 else [*value, value[0]]
+    raise TypeError(value)
+
+
+def _params_stale(root: Path, env: dict) -> set[str]:
+    """Stages that ``dvc status`` reports with changed params."""
+    done = subprocess.run(
+        [sys.executable, "-m", "dvc", "status", "--json"],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    status = json.loads(done.stdout or "{}")
+    return {
+        name
+        for name, changes in status.items()
+        if any(isinstance(c, dict) and "changed params" in c for c in changes)
+    }
+
+
+@pytest.mark.slow
+def test_every_params_key_makes_exactly_the_stages_reading_it_stale(tmp_path):
+    """For each key of params.yaml: change it, ``dvc status`` names exactly the stages that
+    declare it (or its section). ``fleet.*`` changes how work runs, not any result: none."""
+    root = tmp_path / "repo"
+    root.mkdir()
+    for name in ("dvc.yaml", "dvc.lock", "params.yaml", ".dvcignore"):
+        shutil.copy(ROOT / name, root / name)
+    shutil.copytree(ROOT / ".dvc", root / ".dvc", ignore=shutil.ignore_patterns("tmp", "cache"))
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1"}
+    subprocess.run(
+        [sys.executable, "-m", "dvc", "config", "core.no_scm", "true"],
+        cwd=root,
+        env=env,
+        check=True,
+        capture_output=True,
+    )
+    original = (ROOT / "params.yaml").read_text()
+    params = yaml.safe_load(original)
+    assert _params_stale(root, env) == set(), "dvc.lock is out of date with params.yaml"
+    keys = [("drives", None)] + [(s, k) for s, v in params.items() if s != "drives" for k in v]
+    mismatches = []
+    for section, key in keys:
+        changed = yaml.safe_load(original)
+        if key is None:
+            changed[section] = _changed(changed[section])
+        else:
+            changed[section][key] = _changed(changed[section][key])
+        (root / "params.yaml").write_text(yaml.safe_dump(changed, sort_keys=False))
+        entry = section if key is None else f"{section}.{key}"
+        expected = {s.name for s in registry.STAGES if section in s.params or entry in s.params}
+        found = _params_stale(root, env)
+        if found != expected:
+            mismatches.append((entry, sorted(found), sorted(expected)))
+    assert mismatches == []
+    assert len(keys) >= 40  # every key of params.yaml was tried

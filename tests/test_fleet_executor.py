@@ -17,12 +17,12 @@ import yaml
 
 from pipeline.config import load_config
 from pipeline.fleet import incremental
-from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_tasks
+from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_stage, run_tasks
 from pipeline.fleet.synthetic import write_synthetic_fleet
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.stages import PER_DRIVE_STAGES, run_stage
+from pipeline.registry import PER_DRIVE_STAGES
 from pipeline.synth.drive import synthesize_drive
 from pipeline.synth.fleet import fleet_specs
 

@@ -12,12 +12,12 @@ import yaml
 
 from pipeline.calibration.select import select_fit
 from pipeline.config import load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.parquet import read_table
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.stages import run_stage
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,12 +11,12 @@ import pytest
 from pipeline import schema
 from pipeline.commands.synth import SAMPLE_SPECS
 from pipeline.config import AlignmentSettings, load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.io.parquet import read_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
-from pipeline.stages import run_stage
-from pipeline.stages.roughness import matched_distance
-from pipeline.stages.segment import align_profile
+from pipeline.segmentation.distance_map import DistanceMap
+from pipeline.segmentation.drive_alignment import align_profile, alignment_quality
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,7 +47,7 @@ def test_survey_offset_is_recovered_within_one_profile_sample(offset_m):
             schema.height("right"): drive.road["right_mm"] * 1e-3,
         }
     )
-    result = align_profile(nominal, signals, measured, profile, AlignmentSettings())
+    result = align_profile(nominal, signals, measured, profile, AlignmentSettings()).to_table()
     row = result.iloc[0]
     # the truth vehicle differs from the nominal one and envelops the road; the survey is at
     # 0.1 m spacing: the offset must still come out within one survey sample
@@ -70,7 +70,7 @@ def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sand
     n = len(signals)
     measured = pd.DataFrame({schema.load("FL"): truth.load_N[:n, 0]})
     profile = read_table(paths.table("profile", spec.drive_id))
-    table = align_profile(nominal, signals, measured, profile, AlignmentSettings())
+    table = align_profile(nominal, signals, measured, profile, AlignmentSettings()).to_table()
 
     drive_x = signals[schema.DISTANCE].to_numpy()
     true_offset = truth.distance_m[:n] + spec.survey_offset_m - drive_x
@@ -83,7 +83,7 @@ def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sand
         window_error.append(row["window_offset_m"] - true_offset[inside].mean())
     assert np.sqrt(np.mean(np.square(window_error))) < 0.025
     assert np.max(np.abs(window_error)) < 0.07
-    corrected = matched_distance(drive_x, table)
+    corrected = DistanceMap.from_table(table).aligned_distance(drive_x)
     error_map = corrected - (truth.distance_m[:n] + spec.survey_offset_m - table["offset_m"][0])
     error_global = true_offset - table["offset_m"][0]
     # one offset leaves 0.19 m RMS (0.4 m at the end); the map follows the wander down to the
@@ -98,32 +98,35 @@ def test_distance_map_follows_the_drive_distance_wander_of_the_sample_drive(sand
     stretched = signals.assign(
         **{schema.DISTANCE: 1.01 * drive_x, schema.SPEED: 1.01 * signals[schema.SPEED]}
     )
-    table = align_profile(nominal, stretched, measured, profile, AlignmentSettings())
+    table = align_profile(nominal, stretched, measured, profile, AlignmentSettings()).to_table()
     assert table["used"].mean() > 0.9
-    where = matched_distance(1.01 * drive_x, table) + table["offset_m"][0]
+    where = DistanceMap.from_table(table).profile_distance(1.01 * drive_x)
     error = where - (truth.distance_m[:n] + spec.survey_offset_m)
     assert np.sqrt(np.mean(error[moving] ** 2)) < 0.045
 
 
 def test_quality_rows_give_the_spread_and_the_distance_scale_of_the_map():
-    from pipeline.stages.segment import _window_rows
-
     nodes = np.array([125.0, 375.0, 625.0, 875.0])
     table = pd.DataFrame(
         {
             "node_distance_m": nodes,
             "window_offset_m": 5.0 + 1e-3 * nodes + np.array([0.0, 0.0, 9.0, 0.0]),
             "used": [True, True, False, True],  # the outlier is not a node
+            "offset_m": 5.0,
         }
     )
-    spread, scale = _window_rows(table)
+    _, _, spread, scale = alignment_quality(DistanceMap.from_table(table))
     assert spread.value == pytest.approx(0.75) and "3 of 4 windows" in spread.detail
     assert scale.value == pytest.approx(1e-3, rel=1e-9)
-    assert _window_rows(table.assign(used=False)) == []
+    assert len(alignment_quality(DistanceMap.from_table(table.assign(used=False)))) == 2
 
 
 def test_profile_and_drive_distance_are_inverse_through_the_map():
-    from pipeline.stages.roughness import drive_distance, profile_distance
+    def profile_distance(x, table):
+        return DistanceMap.from_table(table).profile_distance(x)
+
+    def drive_distance(x, table):
+        return DistanceMap.from_table(table).drive_distance(x)
 
     nodes = np.array([125.0, 375.0, 625.0])
     mapped = pd.DataFrame(

@@ -7,32 +7,24 @@ vehicle model's exact discrete stepping gives the wheel loads on the strain time
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+import pandas as pd
 
 from pipeline import schema
 from pipeline.errors import InputError
+from pipeline.quality import QualityRow, quality_row
 from pipeline.schema import WHEELS
-from pipeline.vehicle.full_car import full_car_model
-from pipeline.vehicle.integrate import LinearVehicleModel, simulate_inputs
+from pipeline.vehicle.integrate import simulate_inputs
 from pipeline.vehicle.parameters import VehicleParameters
-from pipeline.vehicle.quarter_car import four_quarter_cars_model
+from pipeline.vehicle.simulate import build_model
 from pipeline.vehicle.tyre import TyreParameters, static_deflection_m, wheel_inputs
 
-VEHICLE_MODELS = ("quarter_car", "full_car")
 #: Tyre models whose contact length follows the tyre deflection.
 VARIABLE_LENGTH = ("line_arc", "line_chord")
-
-
-def vehicle_model(vehicle: VehicleParameters, name: str) -> LinearVehicleModel:
-    """The linear model ``name`` ("quarter_car": four independent corners, or "full_car")."""
-    if name == "quarter_car":
-        return four_quarter_cars_model(vehicle)
-    if name == "full_car":
-        return full_car_model(vehicle)
-    raise ValueError(f"unknown vehicle model {name!r}; expected one of {VEHICLE_MODELS}")
 
 
 def tyre_parameters(vehicle: VehicleParameters) -> dict[str, TyreParameters]:
@@ -116,7 +108,7 @@ def iter_matched(
     need_hi = float(np.max(distance)) + reach
     x, left, right = _padded(profile_distance_m, left_height_m, right_height_m, need_lo, need_hi)
     track_width = vehicle.axle("front").half_track_m * 2.0
-    model_of = vehicle_model(vehicle, model)
+    model_of = build_model(vehicle, model)
     interval = float(np.median(np.diff(time_s)))
 
     def simulate_rows(first: int, last: int, state, deflection):
@@ -265,3 +257,103 @@ def _padded(x, left, right, lo, hi):
     ls = np.concatenate([pad[0] * left[0], left, pad[1] * left[-1]])
     rs = np.concatenate([pad[0] * right[0], right, pad[1] * right[-1]])
     return xs, ls, rs
+
+
+# the simulate stage's work: every combination over the drive ----------------------------
+STAGE = "simulate"
+
+
+class FrameSink(Protocol):
+    """Where :func:`simulate_combination` streams its rows (a Parquet table writer)."""
+
+    def write(self, frame: pd.DataFrame) -> None: ...
+
+
+def combinations(models: Sequence[str], tyre_models: Sequence[str]) -> list[tuple[str, str]]:
+    """Every (vehicle model, tyre model), vehicle models outermost."""
+    return [(m, t) for m in models for t in tyre_models]
+
+
+def reference_combination(
+    simulated: Sequence[tuple[str, str]], reference: tuple[str, str]
+) -> tuple[str, str]:
+    """The comparison's reference combination if it was simulated, else the first one."""
+    return reference if reference in simulated else simulated[0]
+
+
+def section_index(n_samples: int, sections: pd.DataFrame) -> np.ndarray:
+    """Section id of each sample (-1 outside every section), from the sections' sample index
+    ranges ``start_index`` (inclusive) to ``end_index`` (exclusive)."""
+    ids = np.full(n_samples, -1, dtype=np.int64)
+    for row in sections.itertuples(index=False):
+        ids[int(row.start_index) : int(row.end_index)] = int(row.section_id)
+    return ids
+
+
+def simulated_columns() -> list[str]:
+    """Columns of the ``simulated`` table, in order."""
+    columns = [schema.TIME, schema.DISTANCE, schema.SECTION_ID, schema.MODEL, schema.TYRE_MODEL]
+    columns += [schema.load(w) for w in schema.WHEELS]
+    columns += [f"{w}_airborne" for w in schema.WHEELS]
+    return columns
+
+
+def simulate_combination(
+    sink: FrameSink,
+    vehicle: VehicleParameters,
+    model: str,
+    tyre_model: str,
+    time: np.ndarray,
+    distance: np.ndarray,
+    ids: np.ndarray,
+    x: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray,
+    road_distance: np.ndarray | None = None,
+) -> list[QualityRow]:
+    """Simulate one combination chunk by chunk into ``sink``; its quality rows.
+
+    ``distance`` (drive distance, m) is written; the car is placed on the profile ``x``,
+    ``left``, ``right`` (m) at ``road_distance`` (m, on the profile's axis; default
+    ``distance``). ``ids`` (n,) is each sample's section id. Memory: one chunk of
+    :func:`iter_matched`, not the drive.
+    """
+    airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
+    outside = np.empty(time.size, dtype=bool)
+    on_road = distance if road_distance is None else road_distance
+    for chunk in iter_matched(vehicle, model, tyre_model, time, on_road, x, left, right):
+        rows = slice(chunk.start, chunk.stop)
+        part = {
+            schema.TIME: time[rows],
+            schema.DISTANCE: distance[rows],
+            schema.SECTION_ID: ids[rows],
+            schema.MODEL: model,
+            schema.TYRE_MODEL: tyre_model,
+        }
+        for k, wheel in enumerate(schema.WHEELS):
+            part[schema.load(wheel)] = chunk.load_N[:, k]
+            part[f"{wheel}_airborne"] = chunk.airborne[:, k]
+        sink.write(pd.DataFrame(part, columns=simulated_columns()))
+        airborne[rows], outside[rows] = chunk.airborne, chunk.outside_profile
+    rows = [
+        quality_row(
+            STAGE,
+            f"airborne {model}/{tyre_model}",
+            schema.load(wheel),
+            airborne[:, k],
+            "flagged",
+            "simulated wheel off the ground",
+        )
+        for k, wheel in enumerate(schema.WHEELS)
+    ]
+    rows.append(
+        quality_row(
+            STAGE,
+            f"beyond profile {model}/{tyre_model}",
+            "profile",
+            outside,
+            "flagged",
+            "a wheel beyond the profile ends (end heights held)",
+        )
+    )
+    return rows

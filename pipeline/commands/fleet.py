@@ -121,8 +121,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _work(args, paths: Paths, config, drives: list[str], workers: int):
-    from pipeline.fleet.executor import DriveTask, run_tasks
-    from pipeline.stages import PER_DRIVE_STAGES, run_stage
+    from pipeline.fleet.executor import DriveTask, run_stage, run_tasks
+    from pipeline.registry import PER_DRIVE_STAGES
 
     start = time.perf_counter()
     run_stage("calibrate", config, paths)

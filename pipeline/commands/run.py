@@ -6,8 +6,9 @@ import argparse
 import time
 
 from pipeline.config import load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.paths import Paths, check_id
-from pipeline.stages import STAGE_ORDER, run_stage
+from pipeline.registry import STAGE_ORDER
 
 
 def add_parser(subparsers) -> None:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 
 from pipeline.config import load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.paths import Paths
-from pipeline.stages import STAGE_ORDER, run_stage
+from pipeline.registry import STAGE_ORDER
 
 
 def add_parser(subparsers) -> None:

@@ -37,6 +37,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from multiprocessing.connection import wait
 
+from pipeline import registry
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.fleet import incremental
@@ -154,7 +155,7 @@ def run_drive_task(
                 continue
             if in_worker and task.fault:
                 _inject_fault(paths, task, stage)
-            module = importlib.import_module(f"pipeline.stages.{stage}")
+            module = importlib.import_module(registry.stage(stage).module)
             before = incremental.drive_files(paths, task.drive_id)
             module.run_drive(config, paths, task.drive_id)
             incremental.write_record(paths, stage, task.drive_id, expected, before)
@@ -250,10 +251,8 @@ def _child(config: PipelineConfig, paths: Paths, task: DriveTask, conn) -> None:
 
 def _context():
     context = multiprocessing.get_context("forkserver")
-    from pipeline.stages import PER_DRIVE_STAGES
-
     context.set_forkserver_preload(
-        ["pipeline.fleet.executor", *(f"pipeline.stages.{s}" for s in PER_DRIVE_STAGES)]
+        ["pipeline.fleet.executor", *(registry.stage(s).module for s in registry.PER_DRIVE_STAGES)]
     )
     return context
 
@@ -359,3 +358,41 @@ def raise_failures(outcomes: Sequence[DriveOutcome]) -> None:
     if first.input_error is not None:
         raise InputError(*first.input_error)
     raise FleetFailure(failed)
+
+
+# one stage over drives -------------------------------------------------------------------
+def run_stage(
+    name: str, config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = None
+) -> None:
+    """Run stage ``name`` for ``drive_ids`` (default: every drive in ``config``).
+
+    A per-drive stage runs its drives on ``config.fleet.workers`` processes; every drive is
+    attempted even when one fails. Without ``drive_ids`` (the DVC stage) the outputs of drives
+    no longer in ``config`` are removed, since ``persist: true`` outs are not emptied by DVC.
+
+    Raises
+    ------
+    InputError
+        The first drive's user error, after all drives were attempted.
+    FleetFailure
+        When a drive failed otherwise (its exception is re-raised when it ran in this
+        process).
+    """
+    entry = registry.stage(name)
+    module = importlib.import_module(entry.module)
+    drives = tuple(drive_ids or config.drives)
+    if name == "calibrate":
+        # calibrations are per gauge, not per drive: every gauge is fitted
+        module.run(paths, config.calibration)
+    elif entry.per_drive:
+        tasks = [DriveTask(d, (name,), incremental=config.fleet.incremental) for d in drives]
+        outcomes = run_tasks(
+            config, paths, tasks, workers=config.fleet.workers, retries=config.fleet.retries
+        )
+        if drive_ids is None:
+            incremental.prune_stale(paths, name, drives)
+        raise_failures(outcomes)
+        if hasattr(module, "finish"):
+            module.finish(config, paths)
+    else:
+        module.run(config, paths, drives)

@@ -2,13 +2,13 @@
 
 A stage's work for one drive is skipped when its manifest records the same
 
-- inputs: every raw file of the drive, its vehicle file, the calibration files of its gauges,
-  and every per-drive output of the stages before it (a superset of what the stage reads, so a
-  skip is never wrong; upstream outputs are deterministic, so unchanged upstream work leaves
-  them byte for byte the same);
-- code: every module of the ``pipeline`` package the stage module imports, transitively (a
-  static walk of the import statements);
-- params: the ``params.yaml`` sections the stage reads (``config.<section>`` in its module);
+- inputs: the stage's declared deps (:mod:`pipeline.registry`) for this drive: every raw file
+  of the drive (``raw/drives``), its vehicle file (``raw/vehicles``), the calibration session
+  of each of its gauges valid on the drive's date (``processed/calibration``: that session's
+  fit, not the gauge's whole file, so a later session changes nothing), and its files in the
+  declared ``processed/`` folders;
+- code: the files of the modules the stage imports (:func:`pipeline.registry.code_files`);
+- params: the ``params.yaml`` sections and keys the stage declares;
 
 and all its outputs still exist with the hashes it recorded. The manifest is
 ``<first output folder>/.manifest/<drive>.json`` inside the stage's DVC outs, so DVC caches
@@ -18,8 +18,8 @@ and restores it together with the outputs; it holds relative paths and hashes on
 
 from __future__ import annotations
 
-import ast
 import dataclasses
+import datetime as dt
 import functools
 import hashlib
 import json
@@ -28,6 +28,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from pipeline import registry
 from pipeline.config import PipelineConfig
 from pipeline.io.atomic import write_json
 from pipeline.paths import Paths
@@ -35,22 +36,11 @@ from pipeline.paths import Paths
 #: Per-drive outputs of each per-drive stage: ("table", name), ("quality", stage),
 #: ("metrics", ""), ("report", "") -- the whole ``reports/drives/<drive>/`` folder.
 STAGE_OUTPUTS: dict[str, tuple[tuple[str, str], ...]] = {
-    "ingest": (("table", "signals"), ("table", "profile"), ("quality", "ingest")),
-    "loads": (("table", "loads"), ("quality", "loads")),
-    "smooth": (("table", "smoothed"), ("quality", "smooth")),
-    "segment": (("table", "sections"), ("table", "alignment"), ("quality", "segment")),
-    "roughness": (("table", "roughness"), ("table", "roughness_intervals")),
-    "simulate": (("table", "simulated"), ("quality", "simulate")),
-    "compare": (("table", "comparison"), ("metrics", "")),
-    "report": (("report", ""),),
+    name: registry.per_drive_outputs(name) for name in registry.PER_DRIVE_STAGES
 }
 
 MANIFEST_FOLDER = ".manifest"
 
-#: Modules that decide how work runs, not what it computes (``pipeline/stages/__init__.py``
-#: imports the executor inside ``run_stage``): left out of the code hashes, so that changing
-#: them does not invalidate every result.
-_NOT_CODE_OF_RESULTS: tuple[str, ...] = ("pipeline.fleet", "pipeline.commands", "pipeline.cli")
 _CHUNK = 1 << 20
 
 
@@ -119,115 +109,107 @@ def _hash_files(paths: Paths, files: Iterable[Path]) -> dict[str, str]:
     return {_relative(paths, f): file_hash(f) for f in files}
 
 
-def _drive_references(paths: Paths, drive_id: str, calibrations: bool = True) -> list[Path]:
-    """The vehicle file and (``calibrations``) the gauge calibration files named in drive.yaml
-    (leniently read: a broken drive.yaml fails in the stage itself, with its own error)."""
+def _drive_yaml(paths: Paths, drive_id: str) -> dict | None:
+    """drive.yaml, leniently read: a broken one fails in the stage itself, with its error."""
     from pipeline.io.yaml import read_yaml
 
     try:
         data = read_yaml(paths.drive_yaml(drive_id))
-        refs = [paths.vehicle_yaml(str(data["vehicle"]))]
-        if calibrations:
-            refs += [paths.calibration_json(str(g)) for g in data["strain"]["gauges"].values()]
     except Exception:  # any problem: the stage reports it when it runs
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _vehicle_files(paths: Paths, drive_id: str) -> list[Path]:
+    data = _drive_yaml(paths, drive_id)
+    try:
+        path = paths.vehicle_yaml(str(data["vehicle"]))
+    except Exception:  # the stage reports it
         return []
-    return [r for r in refs if r.is_file()]
+    return [path] if path.is_file() else []
+
+
+def _session_hashes(paths: Paths, drive_id: str) -> dict[str, str]:
+    """Per gauge of the drive: the hash of the fitted session valid on the drive's date.
+
+    ``processed/calibration/<gauge>.json#<session date>`` -> SHA-256 of that session's entry
+    without its validity period (which a later session changes but the drive does not use).
+    Where no session applies (or a file is unreadable) the whole file is hashed: the stage
+    itself then fails with its own error, or reads what the hash covers.
+    """
+    data = _drive_yaml(paths, drive_id)
+    try:
+        gauges = sorted({str(g) for g in data["strain"]["gauges"].values()})
+        date = dt.date.fromisoformat(str(data["date"]))
+    except Exception:  # the stage reports it
+        return {}
+    out = {}
+    for gauge in gauges:
+        try:
+            path = paths.calibration_json(gauge)
+        except Exception:  # a bad gauge id: the stage reports it
+            continue
+        if not path.is_file():
+            continue
+        name = _relative(paths, path)
+        try:
+            sessions = json.loads(path.read_text(encoding="utf-8"))["sessions"]
+            dated = [(dt.date.fromisoformat(str(e["session_date"])), e) for e in sessions]
+            usable = [(d, e) for d, e in dated if d <= date]
+        except Exception:  # not a calibration file: the stage reports it
+            usable = []
+        if not usable:
+            out[name] = file_hash(path)
+            continue
+        day, entry = max(usable, key=lambda pair: pair[0])
+        fit = {k: v for k, v in entry.items() if k not in ("valid_from", "valid_until")}
+        text = json.dumps(fit, sort_keys=True)
+        out[f"{name}#{day.isoformat()}"] = hashlib.sha256(text.encode()).hexdigest()
+    return out
+
+
+def _dep_files(paths: Paths, dep: str, drive_id: str) -> list[Path]:
+    """The files of one declared dep of a per-drive stage that belong to the drive."""
+    kind, name = registry.out_kind(dep)
+    if kind == "raw" and name == "drives":
+        return _files(paths.drive_dir(drive_id))
+    if kind == "raw" and name == "vehicles":
+        return _vehicle_files(paths, drive_id)
+    if kind in ("table", "quality", "metrics", "report"):
+        return _files(_output_path(paths, kind, name, drive_id))
+    raise ValueError(f"{dep}: not a per-drive input")
 
 
 def input_hashes(paths: Paths, stage: str, drive_id: str) -> dict[str, str]:
     """Hashes of every input of ``stage`` for one drive (see the module docstring).
 
-    The outputs of the per-drive stages before ``stage`` in
-    :data:`pipeline.stages.PER_DRIVE_STAGES` are inputs.
+    Beyond the declared deps, the files an upstream stage wrote besides its declared outputs
+    (recorded in its manifest) for the declared ``processed/`` folders are inputs too.
     """
-    from pipeline.stages import PER_DRIVE_STAGES
-
-    # ingest runs before calibrate (dvc.yaml) and does not read the calibrations: hashing them
-    # there would make its manifest depend on whether calibrate had run before
-    files = _files(paths.drive_dir(drive_id)) + _drive_references(
-        paths, drive_id, calibrations=stage != "ingest"
-    )
-    order = list(PER_DRIVE_STAGES)
-    for upstream in order[: order.index(stage)] if stage in order else order:
-        if upstream in STAGE_OUTPUTS:
-            for out in output_paths(paths, upstream, drive_id):
-                files += _files(out)
-            # files the upstream stage wrote beyond its declared outputs
-            files += [p for p in _recorded_outputs(paths, upstream, drive_id) or [] if p.is_file()]
-    return _hash_files(paths, sorted(set(files)))
-
-
-def _module_file(name: str, package_root: Path) -> Path | None:
-    parts = name.split(".")
-    base = package_root.parent.joinpath(*parts)
-    if (base / "__init__.py").is_file():
-        return base / "__init__.py"
-    if base.with_suffix(".py").is_file():
-        return base.with_suffix(".py")
-    return None
-
-
-@functools.lru_cache(maxsize=64)
-def code_files(module: str) -> tuple[Path, ...]:
-    """Files of the ``pipeline`` modules that ``module`` imports, transitively, and itself.
-
-    A static walk of every ``import`` statement (also inside functions), with the packages'
-    ``__init__`` files, which run on import.
-    """
-    import pipeline
-
-    package_root = Path(pipeline.__file__).resolve().parent
-    seen: set[Path] = set()
-    todo = [module]
-    while todo:
-        name = todo.pop()
-        if name.startswith(_NOT_CODE_OF_RESULTS):
-            continue
-        parts = name.split(".")
-        for i in range(1, len(parts) + 1):
-            path = _module_file(".".join(parts[:i]), package_root)
-            if path is None or path in seen:
-                continue
-            seen.add(path)
-            tree = ast.parse(path.read_text(encoding="utf-8"))
-            for node in ast.walk(tree):
-                if isinstance(node, ast.Import):
-                    todo += [a.name for a in node.names if a.name.split(".")[0] == "pipeline"]
-                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    if node.module.split(".")[0] == "pipeline":
-                        todo.append(node.module)
-                        # `from pipeline import schema`: the name may be a module
-                        todo += [f"{node.module}.{a.name}" for a in node.names]
-    return tuple(sorted(seen))
+    files: list[Path] = []
+    sessions: dict[str, str] = {}
+    for dep in registry.stage(stage).deps:
+        if dep == "processed/calibration":
+            sessions = _session_hashes(paths, drive_id)
+        else:
+            files += _dep_files(paths, dep, drive_id)
+    folders = {
+        _output_path(paths, *registry.out_kind(d), drive_id).parent
+        for d in registry.stage(stage).deps
+        if registry.out_kind(d)[0] in ("table", "quality")
+    }
+    for upstream in registry.PER_DRIVE_STAGES:
+        if upstream == stage:
+            break
+        extra = _recorded_outputs(paths, upstream, drive_id) or []
+        files += [p for p in extra if p.is_file() and p.parent in folders]
+    return {**_hash_files(paths, sorted(set(files))), **sessions}
 
 
 def code_hashes(stage: str) -> dict[str, str]:
-    import pipeline
-
-    parent = Path(pipeline.__file__).resolve().parent.parent
-    return {
-        p.relative_to(parent).as_posix(): file_hash(p)
-        for p in code_files(f"pipeline.stages.{stage}")
-    }
-
-
-@functools.lru_cache(maxsize=64)
-def params_sections(stage: str) -> tuple[str, ...]:
-    """The ``params.yaml`` sections the stage module reads: every ``config.<section>``."""
-    import pipeline
-
-    path = Path(pipeline.__file__).resolve().parent / "stages" / f"{stage}.py"
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    fields = {f.name for f in dataclasses.fields(PipelineConfig)} - {"drives", "fleet"}
-    found = {
-        node.attr
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Attribute)
-        and isinstance(node.value, ast.Name)
-        and node.value.id == "config"
-        and node.attr in fields
-    }
-    return tuple(sorted(found))
+    """Path (relative to the repository) -> hash of each file of the stage's code."""
+    parent = registry.PACKAGE_ROOT.parent
+    return {p.relative_to(parent).as_posix(): file_hash(p) for p in registry.code_files(stage)}
 
 
 def _jsonable(value: Any) -> Any:
@@ -242,11 +224,19 @@ def _jsonable(value: Any) -> Any:
     return repr(value)
 
 
+def params_value(config: PipelineConfig, entry: str) -> Any:
+    """A params entry's value: a section (``"ingest"``) or one key (``"roughness.interval_m"``)."""
+    section, _, key = entry.partition(".")
+    value = getattr(config, section)
+    return getattr(value, key) if key else value
+
+
 def params_hashes(config: PipelineConfig, stage: str) -> dict[str, str]:
+    """Entry -> hash of its value, for each params entry the stage declares (``drives`` aside)."""
     out = {}
-    for section in params_sections(stage):
-        text = json.dumps(_jsonable(getattr(config, section)), sort_keys=True)
-        out[section] = hashlib.sha256(text.encode()).hexdigest()
+    for entry in registry.params_keys(stage):
+        text = json.dumps(_jsonable(params_value(config, entry)), sort_keys=True)
+        out[entry] = hashlib.sha256(text.encode()).hexdigest()
     return out
 
 

@@ -23,6 +23,8 @@ Rules:
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
 
@@ -30,6 +32,9 @@ from pipeline.road.iri import RegularProfile, iri, regular_profile
 from pipeline.road.psd import FIT_BAND_CYCLES_PER_M, fit_profile_iso8608, iso8608_class
 from pipeline.road.statistics import correlation_function, harmonic_analysis, rms_height
 from pipeline.schema import DISTANCE, SECTION_ID, TRACKS, height
+
+if TYPE_CHECKING:
+    from pipeline.segmentation.distance_map import DistanceMap
 
 ROUGHNESS_COLUMNS: tuple[str, ...] = (
     SECTION_ID,
@@ -186,3 +191,34 @@ def roughness_by_interval(profile: pd.DataFrame, interval_m: float = 100.0) -> p
         }
     )
     return frame[list(INTERVAL_COLUMNS)]
+
+
+def roughness_on_profile_axis(
+    profile: pd.DataFrame, sections: pd.DataFrame, distance_map: DistanceMap, interval_m: float
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Roughness per section and per interval of a profile on its own distance axis.
+
+    Roughness is computed on the profile's own axis (its heights per metre of road): each
+    section's limits are moved there through ``distance_map`` (drive -> profile distance); the
+    tables give distances on the drive's axis (the section's own limits, and the intervals'
+    limits moved back through the map).
+
+    Returns
+    -------
+    (DataFrame, DataFrame)
+        :func:`roughness_by_section` and :func:`roughness_by_interval` with ``start_m`` and
+        ``end_m`` in drive distance, m.
+    """
+    on_profile = sections.assign(
+        start_m=distance_map.profile_distance(sections["start_m"].to_numpy(dtype=float)),
+        end_m=distance_map.profile_distance(sections["end_m"].to_numpy(dtype=float)),
+    )
+    by_section = roughness_by_section(profile, on_profile)
+    for column in ("start_m", "end_m"):
+        by_section[column] = by_section[SECTION_ID].map(
+            dict(zip(sections[SECTION_ID], sections[column], strict=True))
+        )
+    intervals = roughness_by_interval(profile, interval_m)
+    for column in ("start_m", "end_m"):
+        intervals[column] = distance_map.drive_distance(intervals[column].to_numpy())
+    return by_section, intervals

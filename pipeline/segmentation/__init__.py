@@ -2,29 +2,10 @@
 
 Pure compute (arrays in SI units in; arrays, DataFrames or result dataclasses out):
 
-- :mod:`.distance`: :func:`resample_speed`, :func:`distance_from_speed`;
-- :mod:`.sections`: :class:`SectionSettings`, :func:`split_sections`;
-- :mod:`.alignment`: :func:`estimate_offset` (returns :class:`OffsetEstimate`),
-  :func:`apply_offset`, :func:`estimate_distance_map` (returns :class:`DistanceMap`).
+- :mod:`.distance`: ``resample_speed``, ``distance_from_speed``;
+- :mod:`.sections`: ``SectionSettings``, ``split_sections``;
+- :mod:`.alignment`: ``estimate_offset``, ``apply_offset``, ``estimate_distance_map``.
+
+Import from the modules: this file imports nothing, so that a stage's code (what
+:mod:`pipeline.registry` hashes) is only the modules it uses.
 """
-
-from pipeline.segmentation.alignment import OffsetEstimate, apply_offset, estimate_offset
-from pipeline.segmentation.distance import distance_from_speed, resample_speed
-from pipeline.segmentation.sections import (
-    REGIMES,
-    SECTION_COLUMNS,
-    SectionSettings,
-    split_sections,
-)
-
-__all__ = [
-    "REGIMES",
-    "SECTION_COLUMNS",
-    "OffsetEstimate",
-    "SectionSettings",
-    "apply_offset",
-    "distance_from_speed",
-    "estimate_offset",
-    "resample_speed",
-    "split_sections",
-]

@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import fft, signal
 
 from pipeline.errors import InputError
+from pipeline.segmentation.distance_map import offset_through_nodes
 
 FloatArray = NDArray[np.float64]
 
@@ -349,7 +350,7 @@ def _check_positive(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class DistanceMap:
+class MapEstimate:
     """Offset between the two axes as a function of reference distance.
 
     ``shifted(x + offset(x)) ~ reference(x)`` with ``offset`` piecewise linear through the
@@ -401,27 +402,6 @@ class DistanceMap:
         )
 
 
-def offset_through_nodes(
-    x: ArrayLike, node_m: ArrayLike, offset_m: ArrayLike, scale: float = 0.0
-) -> FloatArray:
-    """Piecewise-linear offset through nodes, continued with slope ``scale`` beyond them.
-
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Reference distances, m.
-    node_m, offset_m : array_like, shape (k,)
-        Increasing node distances and their offsets, m.
-    scale : float
-        Slope beyond the end nodes (m per m).
-    """
-    x = np.asarray(x, dtype=np.float64)
-    node = np.asarray(node_m, dtype=np.float64)
-    offset = np.asarray(offset_m, dtype=np.float64)
-    inside = np.interp(x, node, offset)
-    return inside + scale * (np.minimum(x - node[0], 0.0) + np.maximum(x - node[-1], 0.0))
-
-
 def estimate_distance_map(
     reference_distance_m: ArrayLike,
     reference_signal: ArrayLike,
@@ -436,7 +416,7 @@ def estimate_distance_map(
     band_wavelength_m: tuple[float, float] = (1.0, 30.0),
     max_scale_error: float = 0.03,
     scale_probe_m: float = 1000.0,
-) -> DistanceMap:
+) -> MapEstimate:
     """Offset as a function of distance: one global search, then a local search per window.
 
     1. :func:`estimate_offset` over the whole signals within ``+-max_offset_m`` gives ``g``.
@@ -448,7 +428,7 @@ def estimate_distance_map(
        with ``c`` the offset of the nearest usable window already passed (tracking: the offset
        may drift by ``local_search_m`` per window, any amount over the drive).
     3. Windows whose peak correlation is at least ``min_correlation`` and not at the edge of
-       the local search are the nodes of the piecewise-linear :class:`DistanceMap`.
+       the local search are the nodes of the piecewise-linear :class:`MapEstimate`.
     4. If the global peak is below ``min_correlation`` (a distance scale error, e.g. a wheel
        speed sensor 1 % off, smears the correlation of a long drive), the scale ``s`` is
        searched on a ``scale_probe_m`` stretch in the middle of the reference, within
@@ -481,7 +461,7 @@ def estimate_distance_map(
 
     Returns
     -------
-    DistanceMap
+    MapEstimate
 
     Raises
     ------
@@ -523,7 +503,7 @@ def estimate_distance_map(
     return _unstretched(stretched, scale, ref_x)
 
 
-def _unstretched(found: DistanceMap, scale: float, ref_x: FloatArray) -> DistanceMap:
+def _unstretched(found: MapEstimate, scale: float, ref_x: FloatArray) -> MapEstimate:
     """A map found on the axis ``u = (1 + scale) x`` expressed on ``x``."""
     factor = 1.0 + scale
     node = found.node_distance_m / factor
@@ -538,7 +518,7 @@ def _unstretched(found: DistanceMap, scale: float, ref_x: FloatArray) -> Distanc
         correlation=stretched_global.correlation,
         at_search_limit=stretched_global.at_search_limit,
     )
-    return DistanceMap(
+    return MapEstimate(
         global_offset=global_offset,
         window_start_m=found.window_start_m / factor,
         window_end_m=found.window_end_m / factor,
@@ -611,7 +591,7 @@ def _windowed_map(
     local_search_m: float,
     min_correlation: float,
     band_wavelength_m: tuple[float, float],
-) -> DistanceMap:
+) -> MapEstimate:
     """Steps 1-3 of :func:`estimate_distance_map` on the given axes."""
     global_estimate = estimate_offset(
         ref_x,
@@ -675,7 +655,7 @@ def _windowed_map(
     node, offset, correlation, used = (np.array(column) for column in zip(*results, strict=True))
     node, offset, correlation = (a.astype(np.float64) for a in (node, offset, correlation))
     used = used.astype(bool)
-    return DistanceMap(
+    return MapEstimate(
         global_offset=global_estimate,
         window_start_m=edges[:-1].copy(),
         window_end_m=edges[1:].copy(),
