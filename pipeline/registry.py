@@ -350,7 +350,8 @@ def dvc_yaml() -> str:
     """The text of ``dvc.yaml``, generated from :data:`STAGES`."""
     lines = [_HEADER.rstrip("\n"), "stages:"]
     for s in STAGES:
-        code = [p.relative_to(REPO_ROOT).as_posix() for p in code_files(s.name)]
+        # empty files (package __init__ without a docstring) are no dep: DVC warns about them
+        code = [p.relative_to(REPO_ROOT).as_posix() for p in code_files(s.name) if p.stat().st_size]
         lines += [f"  {s.name}:", f"    cmd: python -m pipeline stage {s.name}", "    deps:"]
         lines += [f"      - {d}" for d in (*s.deps, *code)]
         lines += ["    params:"] + [f"      - {p}" for p in s.params]

@@ -218,7 +218,8 @@ def _changed(value):
 
 
 def _params_stale(root: Path, env: dict) -> set[str]:
-    """Stages that ``dvc status`` reports with changed params."""
+    """Stages that ``dvc status`` reports with changed params (``params.yaml`` among their
+    changed deps; the copy has no code, data or outputs, reported deleted, which is fine)."""
     done = subprocess.run(
         [sys.executable, "-m", "dvc", "status", "--json"],
         cwd=root,
@@ -231,7 +232,7 @@ def _params_stale(root: Path, env: dict) -> set[str]:
     return {
         name
         for name, changes in status.items()
-        if any(isinstance(c, dict) and "changed params" in c for c in changes)
+        if any(isinstance(c, dict) and "params.yaml" in c.get("changed deps", {}) for c in changes)
     }
 
 

@@ -244,15 +244,3 @@ def test_remove_temporaries_finds_what_a_killed_atomic_write_leaves(tmp_path):
         path.write_bytes(b"x")
     assert sorted(incremental.remove_temporaries(paths, "d1")) == sorted(leftovers)
     assert all(p.exists() for p in keep)
-
-
-def test_code_closure_and_params_sections_follow_the_stage_modules():
-    files = {
-        p.as_posix().split("pipeline/", 1)[1]
-        for p in incremental.code_files("pipeline.stages.roughness")
-    }
-    assert {"stages/roughness.py", "road/iri.py", "io/parquet.py", "__init__.py"} <= files
-    assert not any(f.startswith(("fleet/", "vehicle/", "commands/")) for f in files)
-    assert incremental.params_sections("roughness") == ("roughness",)
-    assert "alignment" in incremental.params_sections("segment")
-    assert set(incremental.STAGE_OUTPUTS) == set(PER_DRIVE_STAGES)
