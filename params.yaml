@@ -18,7 +18,13 @@ ingest:
   min_speed_overlap: 0.5           # fraction of the strain time span the speed record must cover
 
 calibration:
-  criterion: bic
+  criterion: bic                   # bic | aic | cv (leave one cycle out)
+  max_order: 3                     # highest polynomial order tried (1-3)
+  hysteresis: true                 # also try models with a direction (hysteresis) term
+  full_scale_N: null               # for the % FS figures; null: the session's largest load
+  saturation_V: 10.0               # converter limit; readings within the margin are saturated
+  saturation_margin_V: 0.001
+  confidence: 0.95                 # coverage of the prediction bands in the reports
 
 smoothing:
   model: local_level
@@ -31,6 +37,12 @@ segmentation:
   section_length_m: 2000.0
   speed_classes_kmh: [40.0, 60.0, 80.0, 100.0]
   steady_tolerance_kmh: 5.0
+  steady_min_fraction: 0.9         # share of samples in the band for a steady section
+  min_length_m: 500.0              # shortest class run kept (speed_class mode)
+  standstill_speed_mps: 0.5        # below it a sample stands (the section regime)
+  class_tolerance_kmh: 10.0        # median speed to nearest class, for the nominal class
+  trend_min_change_kmh: 5.0        # net change that makes a section accelerating/decelerating
+  max_interruption_s: 2.0          # bridged inside a class run (speed_class mode)
 
 alignment:                         # of a surveyed profile with the drive (segment stage)
   enabled: true

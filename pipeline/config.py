@@ -53,7 +53,7 @@ class SmoothingSettings:
     model: str = "local_level"
     spike_window_s: float = 0.05
     spike_threshold: float = 10.0
-    standstill_speed_mps: float = 0.3
+    standstill_speed_mps: float = preprocess.STANDSTILL_SPEED_MPS
 
 
 @dataclass(frozen=True)
@@ -84,8 +84,9 @@ class SimulationSettings:
     """Matched simulations of the measured drive."""
 
     models: tuple[str, ...] = ("quarter_car", "full_car")
-    tyre_models: tuple[str, ...] = ("point",)
-    texture_rms_m: float = 0.0
+    tyre_models: tuple[str, ...] = ("point", "line_static", "line_chord", "cam")
+    #: Assumed macro-texture for the tyre-dispersion table, m.
+    texture_rms_m: float = 0.0005
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,3 @@ class InputError(Exception):
     def __str__(self) -> str:
         where = f", {self.where}" if self.where else ""
         return f"{self.source}{where}: expected {self.expected}, found {self.found}"
-
-
-class InputWarning(UserWarning):
-    """A problem that leaves the data usable; carried into the drive's quality table."""

@@ -22,9 +22,8 @@ QUALITY_COLUMNS: tuple[str, ...] = (
     "detail",
 )
 
-#: ``action`` values: "dropped" removes samples, "flagged" keeps them marked (often treated as
-#: missing downstream), "measured" reports a number (``value``), "passed" records a clean check.
-ACTIONS = ("dropped", "flagged", "measured", "passed")
+# ``action`` values: "dropped" removes samples, "flagged" keeps them marked (often treated as
+# missing downstream), "measured" reports a number (``value``), "passed" records a clean check.
 
 
 @dataclass(frozen=True)

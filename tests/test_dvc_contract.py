@@ -190,6 +190,21 @@ def test_params_sections_exist_and_load():
         assert (ROOT / "raw" / "drives" / drive / "drive.yaml").is_file()
 
 
+def test_params_yaml_holds_every_setting_at_its_default():
+    """params.yaml is the one source of tunables: every field of every section's settings is a
+    key there, and the shipped file holds the defaults the settings classes give (change
+    both, or neither, when a default moves; an experiment changes params.yaml only)."""
+    import dataclasses
+
+    from pipeline.config import _section_classes
+
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    config = load_config(ROOT / "params.yaml")
+    for section, cls in _section_classes().items():
+        assert set(params[section]) == {f.name for f in dataclasses.fields(cls)}, section
+        assert getattr(config, section) == cls(), section
+
+
 def test_no_cached_output_is_tracked_by_git():
     """dvc repro refuses to write an output that git tracks (a fresh clone would fail)."""
     listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
@@ -206,6 +221,8 @@ def test_no_cached_output_is_tracked_by_git():
 # every params key in turn: exactly the stages reading it are stale --------------------------
 def _changed(value):
     """A different value of the same type."""
+    if value is None:
+        return 1.0
     if isinstance(value, bool):
         return not value
     if isinstance(value, int | float):

@@ -311,16 +311,61 @@ def fit_session(
         saturation_margin_V=settings.saturation_margin_V,
         row_offset=row_offset,
     )
-    load = clean["load_N"].to_numpy(dtype=float)
-    v = clean["voltage_V"].to_numpy(dtype=float)
-    sign = clean["direction_sign"].to_numpy(dtype=np.int64)
-    cycle = clean["cycle"].to_numpy(dtype=np.int64)
-    n = load.size
-    scale = float(load.max())
-    x = load / scale
-    n_levels = np.unique(load).size
-    both_directions = np.unique(sign).size == 2
+    session = _Session.of(clean)
+    usable = _usable_candidates(session, settings, source, warnings)
+    criterion = settings.criterion
+    if criterion == "cv" and np.unique(session.cycle).size < 2:
+        warnings.append("one cycle only: model chosen by BIC instead of cross-validation")
+        criterion = "bic"
+    results, scores = _fit_candidates(session, usable, criterion, source, warnings)
+    chosen = min(results, key=lambda c: (scores[c.label], c.n_params))
+    return _calibration_fit(
+        session,
+        chosen,
+        results[chosen],
+        settings,
+        criterion=criterion,
+        scores=scores,
+        warnings=warnings,
+        source=source,
+        gauge_id=gauge_id,
+        session_date=session_date,
+    )
 
+
+@dataclass(frozen=True)
+class _Session:
+    """A validated session as arrays: load (N), voltage (V), direction sign, cycle, and the
+    load scaled by its maximum (``x = load / scale``, for a well-conditioned design)."""
+
+    load: np.ndarray
+    v: np.ndarray
+    sign: np.ndarray
+    cycle: np.ndarray
+    scale: float
+    x: np.ndarray
+
+    @classmethod
+    def of(cls, clean: pd.DataFrame) -> _Session:
+        load = clean["load_N"].to_numpy(dtype=float)
+        scale = float(load.max())
+        return cls(
+            load=load,
+            v=clean["voltage_V"].to_numpy(dtype=float),
+            sign=clean["direction_sign"].to_numpy(dtype=np.int64),
+            cycle=clean["cycle"].to_numpy(dtype=np.int64),
+            scale=scale,
+            x=load / scale,
+        )
+
+
+def _usable_candidates(
+    session: _Session, settings: CalibrationSettings, source: str, warnings: list[str]
+) -> list[_Candidate]:
+    """The candidate models the settings allow and the session can determine."""
+    n = session.load.size
+    n_levels = np.unique(session.load).size
+    both_directions = np.unique(session.sign).size == 2
     candidates = [
         _Candidate(order, hyst)
         for order in range(1, settings.max_order + 1)
@@ -337,11 +382,18 @@ def fit_session(
     if len(usable) < len(candidates):
         skipped = ", ".join(c.label for c in candidates if c not in usable)
         warnings.append(f"too few readings or load levels for: {skipped}")
+    return usable
 
-    criterion = settings.criterion
-    if criterion == "cv" and np.unique(cycle).size < 2:
-        warnings.append("one cycle only: model chosen by BIC instead of cross-validation")
-        criterion = "bic"
+
+def _fit_candidates(
+    session: _Session,
+    usable: list[_Candidate],
+    criterion: str,
+    source: str,
+    warnings: list[str],
+) -> tuple[dict[_Candidate, Any], dict[str, float]]:
+    """OLS fit and criterion score of every candidate monotone over the calibrated loads."""
+    x, v, sign, cycle = session.x, session.v, session.sign, session.cycle
     low, high = float(x.min()), float(x.max())
     results: dict[_Candidate, Any] = {}
     scores: dict[str, float] = {}
@@ -362,9 +414,32 @@ def fit_session(
             "a monotone relation between load and voltage",
             "no candidate model monotone over the calibrated loads",
         )
-    chosen = min(results, key=lambda c: (scores[c.label], c.n_params))
-    result = results[chosen]
+    return results, scores
 
+
+def _calibration_fit(
+    session: _Session,
+    chosen: _Candidate,
+    result: Any,
+    settings: CalibrationSettings,
+    *,
+    criterion: str,
+    scores: dict[str, float],
+    warnings: list[str],
+    source: str,
+    gauge_id: str,
+    session_date: dt.date | None,
+) -> CalibrationFit:
+    """The chosen model in physical units (V per N^k) with its statistics and the data."""
+    load, v, sign, cycle, scale = (
+        session.load,
+        session.v,
+        session.sign,
+        session.cycle,
+        session.scale,
+    )
+    low, high = float(session.x.min()), float(session.x.max())
+    n = load.size
     powers = np.array([scale**-k for k in range(chosen.order + 1)] + [1.0] * chosen.hysteresis)
     params = np.asarray(result.params) * powers
     covariance = np.asarray(result.cov_params()) * np.outer(powers, powers)

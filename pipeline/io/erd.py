@@ -93,6 +93,10 @@ def _split_fields(text: str, count: int) -> list[str]:
 def read_erd(path: str | Path) -> ErdProfile:
     """Read a text ERD profile file; lengths converted to m.
 
+    The steps: the file's lines, the counts line (:func:`_erd_counts`), the header keys up to
+    END (:func:`_erd_header`), channel names and units (:func:`_erd_channels`), the distance
+    unit (:func:`_erd_distance_unit`), the data rows (:func:`_erd_rows`).
+
     Raises
     ------
     InputError
@@ -108,6 +112,21 @@ def read_erd(path: str | Path) -> ErdProfile:
     if not lines or not lines[0].lstrip().upper().startswith("ERD"):
         found = repr(lines[0][:40]) if lines else "an empty file"
         raise InputError(source, "line 1", "an ERD header starting with 'ERD'", found)
+    nchan, npts, dx, x0 = _erd_counts(lines, source)
+    keys, end = _erd_header(lines, source)
+    title = keys.get("TITLE", (0, ""))[1].strip()
+    names, units, factors = _erd_channels(keys, nchan, source)
+    x_unit, x_factor = _erd_distance_unit(keys, units, factors, source)
+    data = _erd_rows(lines, end, nchan, npts, source)
+    distance = (x0 + dx * np.arange(npts)) * x_factor
+    channels = {name: data[:, i] * factors[i] for i, name in enumerate(names)}
+    return ErdProfile(
+        distance, channels, title, {"distance": x_unit, **dict(zip(names, units, strict=True))}
+    )
+
+
+def _erd_counts(lines: list[str], source: str) -> tuple[int, int, float, float]:
+    """NCHAN, NPTS, DX and X0 (0 if absent) from the counts line (line 2)."""
     if len(lines) < 2:
         raise InputError(source, "line 2", "the ERD counts line", "end of file")
     counts = [t.strip() for t in lines[1].replace(",", " ").split()]
@@ -121,18 +140,26 @@ def read_erd(path: str | Path) -> ErdProfile:
         ) from None
     if nchan < 1 or npts < 1 or not dx > 0:
         raise InputError(source, "line 2", "NCHAN >= 1, NPTS >= 1, DX > 0", repr(lines[1]))
+    return nchan, npts, dx, x0
+
+
+def _erd_header(lines: list[str], source: str) -> tuple[dict[str, tuple[int, str]], int]:
+    """Header keys (first 8 columns, upper case) -> (line number, rest of the line), and the
+    line number of END."""
     keys: dict[str, tuple[int, str]] = {}
-    end = None
     for number, line in enumerate(lines[2:], start=3):
         if line.strip().upper() == "END":
-            end = number
-            break
+            return keys, number
         key = line[:8].strip().upper()
         if key and key not in keys:
             keys[key] = (number, line[8:].rstrip())
-    if end is None:
-        raise InputError(source, "header", "an END line", "end of file")
-    title = keys.get("TITLE", (0, ""))[1].strip()
+    raise InputError(source, "header", "an END line", "end of file")
+
+
+def _erd_channels(
+    keys: dict[str, tuple[int, str]], nchan: int, source: str
+) -> tuple[list[str], list[str], list[float]]:
+    """Channel names (SHORTNAM, else channel_1...), units (UNITSNAM) and their factors to m."""
     names = [f"channel_{i + 1}" for i in range(nchan)]
     if "SHORTNAM" in keys:
         number, text = keys["SHORTNAM"]
@@ -147,19 +174,30 @@ def read_erd(path: str | Path) -> ErdProfile:
     if len(units) != nchan:
         raise InputError(source, f"line {number}", f"{nchan} channel units", f"{len(units)}")
     factors = [length_factor_m(u, source, f"line {number}") for u in units]
+    return names, units, factors
+
+
+def _erd_distance_unit(
+    keys: dict[str, tuple[int, str]], units: list[str], factors: list[float], source: str
+) -> tuple[str, float]:
+    """The distance unit and its factor to m: XUNITS or GENUNITS, else from the channels'."""
     x_key = "XUNITS" if "XUNITS" in keys else "GENUNITS" if "GENUNITS" in keys else None
     if x_key:
         x_line, x_unit = keys[x_key][0], keys[x_key][1].strip()
-        x_factor = length_factor_m(x_unit, source, f"line {x_line}")
-    elif len({u.lower() for u in units}) == 1:
+        return x_unit, length_factor_m(x_unit, source, f"line {x_line}")
+    if len({u.lower() for u in units}) == 1:
         x_unit, x_factor = units[0], factors[0]
         # Profile heights in mm or in come with distances in m or ft in practice.
         if x_unit.lower() in ("mm", "millimeter", "millimeters"):
-            x_unit, x_factor = "m", 1.0
-        elif x_unit.lower() in ("in", "inch", "inches", "mil", "mils"):
-            x_unit, x_factor = "ft", 0.3048
-    else:
-        x_unit, x_factor = "m", 1.0
+            return "m", 1.0
+        if x_unit.lower() in ("in", "inch", "inches", "mil", "mils"):
+            return "ft", 0.3048
+        return x_unit, x_factor
+    return "m", 1.0
+
+
+def _erd_rows(lines: list[str], end: int, nchan: int, npts: int, source: str) -> np.ndarray:
+    """The data after END, shape (npts, nchan), in the file's units."""
     rows: list[list[float]] = []
     for number, line in enumerate(lines[end:], start=end + 1):
         text = line.replace(",", " ").split()
@@ -173,12 +211,7 @@ def read_erd(path: str | Path) -> ErdProfile:
             raise InputError(source, f"line {number}", "numbers", repr(line.strip())) from None
     if len(rows) != npts:
         raise InputError(source, f"line {len(lines)}", f"{npts} data rows (NPTS)", f"{len(rows)}")
-    data = np.array(rows, dtype=float).reshape(npts, nchan)
-    distance = (x0 + dx * np.arange(npts)) * x_factor
-    channels = {name: data[:, i] * factors[i] for i, name in enumerate(names)}
-    return ErdProfile(
-        distance, channels, title, {"distance": x_unit, **dict(zip(names, units, strict=True))}
-    )
+    return np.array(rows, dtype=float).reshape(npts, nchan)
 
 
 def format_erd(
