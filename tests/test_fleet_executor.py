@@ -110,6 +110,7 @@ def serial(fleet_raw, tmp_path_factory) -> Path:
     return root
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_parallel_processes_write_the_serial_bytes(serial, fleet_raw, tmp_path):
     root = _copy(fleet_raw, tmp_path / "repo", with_outputs=False)
     outcomes = _run_fleet(root, workers=2)
@@ -122,6 +123,7 @@ def test_parallel_processes_write_the_serial_bytes(serial, fleet_raw, tmp_path):
     assert _hashes(root) == expected
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     serial, tmp_path, monkeypatch
 ):
@@ -153,6 +155,7 @@ def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     assert _hashes(root) == _hashes(serial)
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_unchanged_drives_are_skipped_and_a_changed_one_reruns(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     before = _mtimes(root)
@@ -169,16 +172,19 @@ def test_unchanged_drives_are_skipped_and_a_changed_one_reruns(serial, tmp_path)
     assert changed and all(drives[1] in name for name in changed), sorted(changed)
     assert any(name.startswith("processed/simulated/") for name in changed)
 
-    # a params section read by one stage reruns that stage and what depends on its outputs
+    # a params key read by one stage reruns that stage and the stages reading what changed:
+    # the intervals (report), not the sections' roughness (compare), nor simulate, which
+    # does not read roughness at all
     params = yaml.safe_load((root / "params.yaml").read_text())
     params["roughness"]["interval_m"] = 50.0
     (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     outcomes = _run_fleet(root, workers=1)
     for outcome in outcomes:
-        assert outcome.skipped == PER_DRIVE_STAGES[:4]
-        assert outcome.ran[0] == "roughness"
+        assert outcome.ran == ("roughness", "report")
+        assert outcome.skipped == ("ingest", "loads", "smooth", "segment", "simulate", "compare")
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_a_killed_worker_is_retried_then_reported_and_leaves_nothing_partial(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     drives = load_config(root / "params.yaml").drives
@@ -212,6 +218,7 @@ def test_a_killed_worker_is_retried_then_reported_and_leaves_nothing_partial(ser
     assert drives[1] in report and drives[2] in report and drives[0] not in report
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_dvc_stage_fans_out_and_prunes_removed_drives(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     params = yaml.safe_load((root / "params.yaml").read_text())

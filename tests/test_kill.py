@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,6 +61,7 @@ def _check_complete(root: Path) -> None:
             json.loads(path.read_text())
 
 
+@pytest.mark.slow  # ~20 s: runs the stages twice
 def test_killed_stage_leaves_whole_outputs_and_rerun_matches_clean_run(tmp_path):
     clean = _repository(tmp_path / "clean")
     start = time.monotonic()
