@@ -1,23 +1,34 @@
-# One stage per step, each over all drives in params.yaml (looping inside Python).
-# Paths here must agree with pipeline/paths.py (tests/test_dvc_contract.py checks it).
+# GENERATED from pipeline/registry.py by `python -m pipeline.registry`: do not edit by hand
+# (tests/test_dvc_contract.py fails when this file and the registry differ).
+# One stage per step, each over all drives in params.yaml (looping inside Python); code deps
+# are the files of the modules each stage imports.
 stages:
   ingest:
     cmd: python -m pipeline stage ingest
     deps:
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/ingest.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/erd.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
+      - pipeline/paths.py
       - pipeline/preprocess.py
       - pipeline/quality.py
-      - pipeline/io
-      - pipeline/segmentation/distance.py
-      - pipeline/config.py
-      - pipeline/paths.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/ingest.py
     params:
       - drives
       - ingest
-      - segmentation               # the speed plan, for the speed-unit check
+      - segmentation
     outs:
       - processed/signals:
           persist: true
@@ -29,12 +40,21 @@ stages:
     cmd: python -m pipeline stage calibrate
     deps:
       - raw/calibration
-      - pipeline/stages/calibrate.py
-      - pipeline/calibration
-      - pipeline/io
-      - pipeline/report/calibration.py
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
       - pipeline/paths.py
+      - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/calibrate.py
     params:
       - calibration
     outs:
@@ -46,17 +66,33 @@ stages:
       - processed/calibration
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/loads.py
-      - pipeline/wheel_loads.py
-      - pipeline/calibration
-      - pipeline/vehicle/parameters.py
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/inverse.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/loads.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/wheel_loads.py
     params:
       - drives
-      - ingest                     # max_static_load_error
+      - ingest.max_static_load_error
+      - smoothing.standstill_speed_mps
     outs:
       - processed/loads:
           persist: true
@@ -67,12 +103,25 @@ stages:
     deps:
       - processed/loads
       - processed/signals
-      - pipeline/stages/smooth.py
-      - pipeline/smoothing
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/parquet.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/smoothing/channel.py
+      - pipeline/smoothing/drive.py
+      - pipeline/smoothing/estimate.py
+      - pipeline/smoothing/fast.py
+      - pipeline/smoothing/general.py
+      - pipeline/smoothing/models.py
+      - pipeline/smoothing/noise.py
+      - pipeline/smoothing/resonant.py
+      - pipeline/smoothing/spikes.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/smooth.py
+      - pipeline/wheel_loads.py
     params:
       - drives
       - smoothing
@@ -89,16 +138,37 @@ stages:
       - processed/profile
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/segment.py
-      - pipeline/segmentation
-      - pipeline/vehicle
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/analysis/matched.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/alignment.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/segmentation/drive_alignment.py
+      - pipeline/segmentation/sections.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/segment.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
     params:
       - drives
       - segmentation
+      - alignment
     outs:
       - processed/sections:
           persist: true
@@ -116,14 +186,39 @@ stages:
       - processed/profile
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/identify.py
-      - pipeline/identification
-      - pipeline/vehicle
+      - pipeline/__init__.py
       - pipeline/analysis/matched.py
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/identification/__init__.py
+      - pipeline/identification/core.py
+      - pipeline/identification/frequency.py
+      - pipeline/identification/model.py
+      - pipeline/identification/output.py
+      - pipeline/identification/settings.py
+      - pipeline/identification/static.py
+      - pipeline/identification/timedomain.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/identify.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
+      - pipeline/wheel_loads.py
     params:
       - drives
       - identification
@@ -136,12 +231,20 @@ stages:
       - processed/profile
       - processed/sections
       - processed/alignment
-      - pipeline/stages/roughness.py
-      - pipeline/road
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/parquet.py
       - pipeline/paths.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/roughness.py
     params:
       - drives
       - roughness
@@ -158,18 +261,36 @@ stages:
       - processed/sections
       - processed/profile
       - processed/alignment
+      - processed/identification
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/road_estimate.py
-      - pipeline/stages/roughness.py
-      - pipeline/road_estimate
-      - pipeline/road
-      - pipeline/vehicle
-      - pipeline/segmentation
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
+      - pipeline/road_estimate/estimate.py
+      - pipeline/road_estimate/model.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/road_estimate.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/tyre.py
     params:
       - drives
       - road_estimate
@@ -191,17 +312,39 @@ stages:
       - processed/alignment
       - raw/drives
       - raw/vehicles
-      - pipeline/stages/simulate.py
-      - pipeline/vehicle
+      - pipeline/__init__.py
       - pipeline/analysis/matched.py
       - pipeline/analysis/tyre_effects.py
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
+      - pipeline/road/psd.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/simulate.py
+      - pipeline/synth/road.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
+      - pipeline/vehicle/tyre_stats.py
     params:
       - drives
       - simulation
+      - comparison.reference_model
+      - comparison.reference_tyre_model
     outs:
       - processed/simulated:
           persist: true
@@ -218,15 +361,30 @@ stages:
       - processed/roughness
       - processed/profile
       - processed/alignment
+      - processed/quality/loads
       - raw/drives
       - raw/vehicles
-      - processed/quality/loads
-      - pipeline/stages/compare.py
-      - pipeline/analysis
-      - pipeline/io
-      - pipeline/config.py
+      - pipeline/__init__.py
+      - pipeline/analysis/compare.py
+      - pipeline/analysis/rainflow.py
+      - pipeline/analysis/statistics.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/segmentation/sections.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/compare.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/parameters.py
     params:
       - drives
       - comparison
@@ -250,10 +408,8 @@ stages:
       - processed/roughness
       - processed/roughness_intervals
       - processed/simulated
-      - processed/tyre_effects
       - processed/comparison
       - processed/calibration
-      - processed/metrics
       - processed/quality/ingest
       - processed/quality/loads
       - processed/quality/smooth
@@ -261,12 +417,40 @@ stages:
       - processed/quality/simulate
       - processed/quality/road_estimate
       - raw/drives
-      - pipeline/stages/report.py
-      - pipeline/report
-      - pipeline/io
-      - pipeline/config.py
+      - raw/vehicles
+      - pipeline/__init__.py
+      - pipeline/analysis/compare.py
+      - pipeline/analysis/rainflow.py
+      - pipeline/analysis/statistics.py
+      - pipeline/calibration/fit.py
+      - pipeline/calibration/inverse.py
+      - pipeline/calibration/select.py
+      - pipeline/calibration/session.py
+      - pipeline/calibration/settings.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/calibration.py
+      - pipeline/io/drive.py
+      - pipeline/io/hashing.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/vehicle.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/report/calibration.py
+      - pipeline/report/decimate.py
+      - pipeline/report/drive.py
+      - pipeline/report/figures.py
+      - pipeline/report/html.py
+      - pipeline/report/provenance.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/sections.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/report.py
+      - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/parameters.py
     params:
       - drives
       - comparison
@@ -280,21 +464,32 @@ stages:
     cmd: python -m pipeline stage fleet
     deps:
       - processed/comparison
-      - processed/roughness
-      - processed/sections
-      - processed/metrics
-      - pipeline/stages/fleet.py
-      - pipeline/analysis
-      - pipeline/report
-      - pipeline/io
-      - pipeline/config.py
+      - raw/drives
+      - pipeline/__init__.py
+      - pipeline/analysis/fleet.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/report/decimate.py
+      - pipeline/report/figures.py
+      - pipeline/report/fleet.py
+      - pipeline/report/html.py
+      - pipeline/report/provenance.py
+      - pipeline/schema.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/fleet.py
     params:
       - drives
+      - comparison.reference_model
+      - comparison.reference_tyre_model
     outs:
       - reports/fleet
 
-# PNG figures of the reports, for `dvc plots show` / `dvc plots diff` (images are shown as they are).
+# PNG figures of the reports, for `dvc plots show` / `dvc plots diff` (images shown as they are).
 plots:
   - reports/drives
   - reports/fleet

@@ -46,8 +46,8 @@ class IngestSettings:
     min_speed_overlap: float = preprocess.MIN_SPEED_OVERLAP
     #: Plausible strain sample rates (Hz) and median speed-record intervals (s); outside
     #: them a time unit is wrong.
-    min_strain_rate_hz: float = 1.0 / preprocess.STRAIN_INTERVAL_S[1]
-    max_strain_rate_hz: float = 1.0 / preprocess.STRAIN_INTERVAL_S[0]
+    min_strain_rate_hz: float = 10.0
+    max_strain_rate_hz: float = 100_000.0
     min_speed_interval_s: float = preprocess.SPEED_INTERVAL_S[0]
     max_speed_interval_s: float = preprocess.SPEED_INTERVAL_S[1]
     #: Largest relative difference between the static wheel-load sum and the vehicle's weight
@@ -69,7 +69,7 @@ class SmoothingSettings:
     spike_threshold: float = 6.0
     #: Pre-screen of gross spikes before the fit (robust sd of a local quadratic fit).
     prescreen_threshold: float = 12.0
-    standstill_speed_mps: float = 0.3
+    standstill_speed_mps: float = preprocess.STANDSTILL_SPEED_MPS
     #: Left out of the standstill noise estimate at the start / end of each stop, s.
     settle_s: float = 2.0
     leave_s: float = 0.5
@@ -132,8 +132,9 @@ class SimulationSettings:
     """Matched simulations of the measured drive."""
 
     models: tuple[str, ...] = ("quarter_car", "full_car")
-    tyre_models: tuple[str, ...] = ("point",)
-    texture_rms_m: float = 0.0
+    tyre_models: tuple[str, ...] = ("point", "line_static", "line_chord", "cam")
+    #: Assumed macro-texture for the tyre-dispersion table, m.
+    texture_rms_m: float = 0.0005
 
 
 @dataclass(frozen=True)
@@ -228,6 +229,11 @@ def _section_classes() -> dict[str, type]:
         "identification": IdentificationSettings,
         "fleet": FleetSettings,
     }
+
+
+def section_class(name: str) -> type:
+    """The settings class of params.yaml section ``name``."""
+    return _section_classes()[name]
 
 
 def build_section(cls: type, data: Any, source: str, section: str) -> Any:

@@ -67,10 +67,6 @@ class InputError(Exception):
         }
 
 
-class InputWarning(UserWarning):
-    """A problem that leaves the data usable; carried into the drive's quality table."""
-
-
 def did_you_mean(value: str, known: Iterable[str], n: int = 3, listed: int = 8) -> str:
     """A hint naming the known ids nearest to a mistyped ``value`` (difflib, case-insensitive).
 

@@ -1,7 +1,7 @@
 """Every path the pipeline reads or writes, in one place.
 
-Nothing else builds a path string. ``dvc.yaml`` declares the same folders; a test checks that
-the two agree. Drive and gauge ids are checked so that no path escapes the repository.
+Nothing else builds a path string. The stage folders come from :mod:`pipeline.registry`, which
+also generates ``dvc.yaml``. Drive and gauge ids are checked so that no path escapes the repository.
 """
 
 from __future__ import annotations
@@ -10,37 +10,18 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipeline import registry
 from pipeline.errors import InputError
+
+#: Folder of the manifests inside a stage's first output folder.
+MANIFEST_FOLDER = ".manifest"
 
 _ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
-#: Stage output folders under ``processed/``, one file per drive in each.
-PER_DRIVE_TABLES: tuple[str, ...] = (
-    "signals",
-    "profile",
-    "loads",
-    "smoothed",
-    "sections",
-    "roughness",
-    "roughness_intervals",
-    "simulated",
-    "comparison",
-    "alignment",
-    "tyre_effects",
-    "road_estimate",
-    "road_estimate_roughness",
-    "road_estimate_intervals",
-)
-
-#: Stages that write a quality table (``processed/quality/<stage>/<drive>.parquet``).
-QUALITY_STAGES: tuple[str, ...] = (
-    "ingest",
-    "loads",
-    "smooth",
-    "segment",
-    "simulate",
-    "road_estimate",
-)
+#: Stage output folders under ``processed/`` (one file per drive in each) and the stages that
+#: write a quality table (``processed/quality/<stage>/<drive>.parquet``): from the registry.
+PER_DRIVE_TABLES: tuple[str, ...] = registry.PER_DRIVE_TABLES
+QUALITY_STAGES: tuple[str, ...] = registry.QUALITY_STAGES
 
 
 def check_id(value: str, what: str, where: str = "") -> str:
@@ -206,6 +187,12 @@ class Paths:
 
     def drive_report_dir(self, drive_id: str) -> Path:
         return self.drive_reports / check_id(drive_id, "drive id")
+
+    def manifest(self, stage: str, drive_id: str) -> Path:
+        """``<first output folder of stage>/.manifest/<drive>.json``: the stage's record of the
+        hashes of a drive's inputs, code, params and outputs (:mod:`pipeline.fleet.incremental`)."""
+        folder = self.root / registry.stage(stage).outs[0].path
+        return folder / MANIFEST_FOLDER / f"{check_id(drive_id, 'drive id')}.json"
 
     @property
     def calibration_report_dir(self) -> Path:

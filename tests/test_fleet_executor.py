@@ -17,12 +17,12 @@ import yaml
 
 from pipeline.config import load_config
 from pipeline.fleet import incremental
-from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_tasks
+from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_stage, run_tasks
 from pipeline.fleet.synthetic import write_synthetic_fleet
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.stages import PER_DRIVE_STAGES, run_stage
+from pipeline.registry import PER_DRIVE_STAGES
 from pipeline.synth.drive import synthesize_drive
 from pipeline.synth.fleet import fleet_specs
 
@@ -110,6 +110,7 @@ def serial(fleet_raw, tmp_path_factory) -> Path:
     return root
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_parallel_processes_write_the_serial_bytes(serial, fleet_raw, tmp_path):
     root = _copy(fleet_raw, tmp_path / "repo", with_outputs=False)
     outcomes = _run_fleet(root, workers=2)
@@ -122,6 +123,7 @@ def test_parallel_processes_write_the_serial_bytes(serial, fleet_raw, tmp_path):
     assert _hashes(root) == expected
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     serial, tmp_path, monkeypatch
 ):
@@ -153,6 +155,7 @@ def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     assert _hashes(root) == _hashes(serial)
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_unchanged_drives_are_skipped_and_a_changed_one_reruns(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     before = _mtimes(root)
@@ -169,16 +172,21 @@ def test_unchanged_drives_are_skipped_and_a_changed_one_reruns(serial, tmp_path)
     assert changed and all(drives[1] in name for name in changed), sorted(changed)
     assert any(name.startswith("processed/simulated/") for name in changed)
 
-    # a params section read by one stage reruns that stage and what depends on its outputs
+    # a params key read by one stage reruns that stage and the stages reading what changed:
+    # the intervals (report), not the sections' roughness (compare), nor simulate, which
+    # does not read roughness at all
     params = yaml.safe_load((root / "params.yaml").read_text())
     params["roughness"]["interval_m"] = 50.0
     (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     outcomes = _run_fleet(root, workers=1)
     for outcome in outcomes:
-        assert outcome.skipped == PER_DRIVE_STAGES[: PER_DRIVE_STAGES.index("roughness")]
-        assert outcome.ran[0] == "roughness"
+        assert outcome.ran == ("roughness", "report")
+        assert outcome.skipped == tuple(
+            s for s in PER_DRIVE_STAGES if s not in ("roughness", "report")
+        )
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_a_killed_worker_is_retried_then_reported_and_leaves_nothing_partial(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     drives = load_config(root / "params.yaml").drives
@@ -212,6 +220,7 @@ def test_a_killed_worker_is_retried_then_reported_and_leaves_nothing_partial(ser
     assert drives[1] in report and drives[2] in report and drives[0] not in report
 
 
+@pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_dvc_stage_fans_out_and_prunes_removed_drives(serial, tmp_path):
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     params = yaml.safe_load((root / "params.yaml").read_text())
@@ -244,15 +253,3 @@ def test_remove_temporaries_finds_what_a_killed_atomic_write_leaves(tmp_path):
         path.write_bytes(b"x")
     assert sorted(incremental.remove_temporaries(paths, "d1")) == sorted(leftovers)
     assert all(p.exists() for p in keep)
-
-
-def test_code_closure_and_params_sections_follow_the_stage_modules():
-    files = {
-        p.as_posix().split("pipeline/", 1)[1]
-        for p in incremental.code_files("pipeline.stages.roughness")
-    }
-    assert {"stages/roughness.py", "road/iri.py", "io/parquet.py", "__init__.py"} <= files
-    assert not any(f.startswith(("fleet/", "vehicle/", "commands/")) for f in files)
-    assert incremental.params_sections("roughness") == ("roughness",)
-    assert "alignment" in incremental.params_sections("segment")
-    assert set(incremental.STAGE_OUTPUTS) == set(PER_DRIVE_STAGES)

@@ -14,8 +14,9 @@ import os
 import time
 
 from pipeline.config import load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.paths import Paths
-from pipeline.stages import PER_DRIVE_STAGES, run_stage
+from pipeline.registry import PER_DRIVE_STAGES
 
 
 def add_parser(subparsers) -> None:

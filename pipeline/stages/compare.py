@@ -18,8 +18,8 @@ from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import distinct_rows, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
+from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.sections import road_coverage, section_inclusion
-from pipeline.stages.roughness import profile_distance
 
 
 def durability_settings(settings: ComparisonSettings, source: str) -> DurabilitySettings:
@@ -97,10 +97,10 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
     profile_x = read_table(paths.table("profile", drive_id), columns=[schema.DISTANCE])[
         schema.DISTANCE
     ].to_numpy(dtype=float)
-    alignment = read_table(paths.table("alignment", drive_id))
+    distance_map = DistanceMap.from_table(read_table(paths.table("alignment", drive_id)))
     coverage = road_coverage(
-        profile_distance(sections["start_m"].to_numpy(dtype=float), alignment),
-        profile_distance(sections["end_m"].to_numpy(dtype=float), alignment),
+        distance_map.profile_distance(sections["start_m"].to_numpy(dtype=float)),
+        distance_map.profile_distance(sections["end_m"].to_numpy(dtype=float)),
         float(np.nanmin(profile_x)) if profile_x.size else np.nan,
         float(np.nanmax(profile_x)) if profile_x.size else np.nan,
     )

@@ -22,8 +22,6 @@ FLEET_LINKS = {"calibration page": "../calibration/index.html"}
 
 
 def run(config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = None) -> None:
-    from pipeline.fleet.incremental import manifest_path
-
     drives = list(drive_ids or config.drives)
     vehicles = [read_drive_meta(paths, d).vehicle_id for d in drives]
     scans = scan_comparisons([paths.table("comparison", d) for d in drives], drives, vehicles)
@@ -32,7 +30,7 @@ def run(config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = 
     summary = fleet_summary(scans, model, tyre_model)
     models = fleet_models(scans, model, tyre_model)
     made = provenance.collect(
-        paths.root, paths.params, [manifest_path(paths, "compare", d) for d in drives]
+        paths.root, paths.params, [paths.manifest("compare", d) for d in drives]
     )
     page, files = build_fleet_report(
         summary,

@@ -20,7 +20,7 @@ from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import read_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.stages.roughness import aligned_profile, matched_distance
+from pipeline.segmentation.distance_map import DistanceMap
 
 
 def drive_data(paths: Paths, drive_id: str, loads: str = "smoothed") -> DriveData:
@@ -29,15 +29,17 @@ def drive_data(paths: Paths, drive_id: str, loads: str = "smoothed") -> DriveDat
         paths.table("signals", drive_id), columns=[schema.TIME, schema.SPEED, schema.DISTANCE]
     )
     smoothed = read_table(paths.table(loads, drive_id))
-    alignment = read_table(paths.table("alignment", drive_id))
-    profile = aligned_profile(read_table(paths.table("profile", drive_id)), alignment)
+    distance_map = DistanceMap.from_table(read_table(paths.table("alignment", drive_id)))
+    profile = distance_map.aligned_profile(
+        read_table(paths.table("profile", drive_id)), schema.DISTANCE
+    )
     sections = read_table(paths.table("sections", drive_id))
     distance = signals[schema.DISTANCE].to_numpy()
     sd_columns = [schema.load_sd(w) for w in schema.WHEELS]
     return DriveData(
         time_s=signals[schema.TIME].to_numpy(),
         speed_mps=signals[schema.SPEED].to_numpy(),
-        road_distance_m=matched_distance(distance, alignment),
+        road_distance_m=distance_map.aligned_distance(distance),
         load_N=smoothed[[schema.load(w) for w in schema.WHEELS]].to_numpy(),
         load_sd_N=(
             smoothed[sd_columns].to_numpy()

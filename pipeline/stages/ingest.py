@@ -45,17 +45,16 @@ class IngestResult:
 
 def _speed_plan(paths: Paths) -> tuple[tuple[float, ...], float]:
     """The speed plan's classes and tolerance (km/h) from params.yaml, or the defaults."""
-    from pipeline.segmentation.sections import SectionSettings
+    from pipeline.config import build_section, load_config, section_class
 
+    sections = None
     if paths.params.is_file():
-        from pipeline.config import load_config
-
         try:
             sections = load_config(paths.params).segmentation
         except InputError:
-            sections = SectionSettings()
-    else:
-        sections = SectionSettings()
+            sections = None
+    if sections is None:
+        sections = build_section(section_class("segmentation"), {}, "defaults", "segmentation")
     return tuple(sections.speed_classes_kmh), float(sections.class_tolerance_kmh)
 
 

@@ -10,10 +10,10 @@ import pandas as pd
 from pipeline import schema
 from pipeline.calibration.select import select_fit
 from pipeline.config import PipelineConfig
-from pipeline.fleet.incremental import file_hash
 from pipeline.io.atomic import write_bytes, write_text
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
+from pipeline.io.hashing import file_hash
 from pipeline.io.parquet import read_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import QUALITY_STAGES, Paths
@@ -31,9 +31,7 @@ DRIVE_LINKS = {
 def drive_manifests(paths: Paths, drive_id: str) -> list:
     """The manifests whose recorded hashes a drive page shows (compare: every input of the
     comparison and its outputs)."""
-    from pipeline.fleet.incremental import manifest_path
-
-    return [manifest_path(paths, "compare", drive_id)]
+    return [paths.manifest("compare", drive_id)]
 
 
 def read_drive_tables(

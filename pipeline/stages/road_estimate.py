@@ -33,7 +33,7 @@ from pipeline.road_estimate.estimate import (
     estimate_road,
     section_roughness,
 )
-from pipeline.stages.roughness import drive_distance
+from pipeline.segmentation.distance_map import DistanceMap
 
 STAGE = "road_estimate"
 SOURCE = "estimated"
@@ -48,7 +48,9 @@ def reference_profile(
     where there is one); each section's stretch is band-limited with that section's band (no
     contact correction: the profile is the road itself), NaN outside the estimated sections.
     """
-    x = drive_distance(profile[schema.DISTANCE].to_numpy(dtype=float), alignment)
+    x = DistanceMap.from_table(alignment).drive_distance(
+        profile[schema.DISTANCE].to_numpy(dtype=float)
+    )
     grid = estimate.distance_m
     dx = float(grid[1] - grid[0])
     out = {}
