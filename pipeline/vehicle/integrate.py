@@ -65,6 +65,18 @@ Switching = Literal["refine", "sample"]
 _MAX_SWITCHES_PER_STEP = 16
 #: Largest condition number of the eigenvector matrix accepted for the modal fast path.
 _MAX_MODAL_CONDITION = 1e8
+#: The same for modes with a wheel airborne (some are nearly defective).
+_MAX_AIRBORNE_CONDITION = 1e4
+#: Windows up to this many steps run the modal recursion in closed-form blocks (all modes at
+#: once) instead of one ``lfilter`` call per mode, whose fixed cost dominates short windows.
+_SHORT_WINDOW = 512
+#: Most closed-form blocks per window (beyond, one lfilter per mode or the plain loop).
+_MAX_BLOCKS = 8
+#: Largest growth ``|lam|^-t`` allowed inside one closed-form block.
+_MAX_BLOCK_GROWTH = 1e3
+#: First window after a switch (steps); doubled after every window without a switch.
+_FIRST_WINDOW = 32
+_LONGEST_WINDOW = 1 << 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,6 +247,9 @@ class _ModalForm:
     to_modal: np.ndarray
     input_map: np.ndarray
     output_map: np.ndarray
+    block: int
+    powers: np.ndarray
+    inv_powers: np.ndarray
 
     @classmethod
     def build(
@@ -253,7 +268,14 @@ class _ModalForm:
         output_map = np.empty((2 * r, w.shape[0]))
         output_map[0::2] = w.real.T
         output_map[1::2] = -w.imag.T
-        return cls(lam, w, h0, h1, to_modal, input_map, output_map)
+        smallest = float(np.min(np.abs(lam)))
+        decay = -np.log(smallest) if 0.0 < smallest < 1.0 else 0.0
+        block = _SHORT_WINDOW if decay == 0.0 else int(np.log(_MAX_BLOCK_GROWTH) / decay)
+        block = max(1, min(_SHORT_WINDOW, block))
+        steps = np.arange(block + 1)[:, None]
+        powers = lam[None, :] ** steps
+        inv_powers = (1.0 / lam[None, :]) ** steps
+        return cls(lam, w, h0, h1, to_modal, input_map, output_map, block, powers, inv_powers)
 
 
 class _DiscreteMode:
@@ -274,11 +296,13 @@ class _DiscreteMode:
         self._modal: _ModalForm | None = None
         self._modal_ok: bool | None = None
 
-    def modal(self) -> _ModalForm | None:
-        """Modal form of the recursion, or None if ``Phi`` is badly conditioned."""
+    def modal(self, max_condition: float = _MAX_MODAL_CONDITION) -> _ModalForm | None:
+        """Modal form of the recursion, or None if the condition number of ``Phi``'s
+        eigenvectors is ``max_condition`` or more."""
         if self._modal_ok is None:
             lam, v = np.linalg.eig(self.phi)
-            ok = bool(np.linalg.cond(v) < _MAX_MODAL_CONDITION)
+            self._condition = float(np.linalg.cond(v))
+            ok = bool(self._condition < _MAX_MODAL_CONDITION)
             self._modal_ok = ok
             if ok:
                 v_inv = np.linalg.inv(v)
@@ -304,7 +328,7 @@ class _DiscreteMode:
                 h0 = v_inv[keep_arr] @ self.gamma0
                 h1 = v_inv[keep_arr] @ self.gamma1
                 self._modal = _ModalForm.build(lam[keep_arr], w, h0, h1, v_inv[keep_arr])
-        return self._modal
+        return self._modal if self._condition < max_condition else None
 
     def _eigen(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Eigen-decomposition of ``A`` if ``A`` is invertible and well conditioned."""
@@ -314,6 +338,31 @@ class _DiscreteMode:
             ok = np.linalg.cond(self.a) < 1e12 and np.linalg.cond(v) < 1e6
             self._eig = (lam, v, np.linalg.inv(v)) if ok else None
         return self._eig
+
+    def trajectory(
+        self,
+        x: np.ndarray,
+        u_start: np.ndarray,
+        u_slope: np.ndarray,
+        cf: np.ndarray,
+        df: np.ndarray,
+    ) -> _Trajectory:
+        """The exact motion from ``x`` under input ``u_start + u_slope * t`` in this mode."""
+        eig = self._eigen()
+        if eig is None:
+            return _ExpmTrajectory(self, x, u_start, u_slope, cf, df)
+        if not hasattr(self, "_particular"):
+            lam, v, v_inv = eig
+            a_inv_b = (v @ ((v_inv @ self.b) / lam[:, None])).real
+            a_inv = (v @ (v_inv / lam[:, None])).real
+            self._particular = (a_inv_b, a_inv)
+            self._force_modal: dict[int, np.ndarray] = {}
+        key = id(cf)
+        cfv = self._force_modal.get(key)
+        if cfv is None:
+            cfv = cf @ eig[1]
+            self._force_modal[key] = cfv
+        return _ModalTrajectory(self, x, u_start, u_slope, cf, df, cfv)
 
     def propagate(
         self, x: np.ndarray, u_start: np.ndarray, u_slope: np.ndarray, tau_s: float
@@ -345,6 +394,90 @@ class _DiscreteMode:
         aug[n, n + 1] = 1.0
         z0 = np.concatenate([x, [0.0, 1.0]])
         return (expm_taylor(aug * tau_s) @ z0)[:n]
+
+
+class _Trajectory:
+    """Exact state ``x(sigma)`` and wheel forces ``F_lin(sigma)`` within one sub-step."""
+
+    def state(self, sigma: float) -> np.ndarray:
+        raise NotImplementedError
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        """``F_lin`` of wheel ``i`` and its time derivative at ``sigma``, N and N/s."""
+        raise NotImplementedError
+
+    def crossing(self, i: int, sign: float, f_end: float, length: float, xtol: float) -> float:
+        """Instant in ``(0, length]`` where ``F_lin`` of wheel ``i`` changes sign.
+
+        ``sign`` is the mode's own sign of ``F_lin`` at the start (+1 in contact), ``f_end``
+        the (opposite-signed) value at ``length``. Newton's method on the exact trajectory,
+        kept inside the bracket by bisection; stops when the step is below ``xtol``.
+        """
+        lo, hi = 0.0, length
+        f0, _ = self.force(i, 0.0)
+        if sign * f0 > 0.0 and f0 != f_end:
+            sigma = length * f0 / (f0 - f_end)  # secant guess
+        else:
+            sigma = 0.5 * length
+        for _ in range(100):
+            f, fp = self.force(i, sigma)
+            if f == 0.0:
+                return sigma
+            if sign * f > 0.0:
+                lo = sigma
+            else:
+                hi = sigma
+            step = f / fp if fp != 0.0 else np.inf
+            new = sigma - step
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - sigma) <= xtol or hi - lo <= xtol:
+                return new
+            sigma = new
+        return sigma
+
+
+class _ModalTrajectory(_Trajectory):
+    """``x(s) = Re(V (e^{lam s} c)) + p0 + p1 s`` for an invertible, diagonalisable ``A``."""
+
+    def __init__(self, mode, x, u_start, u_slope, cf, df, cfv) -> None:
+        a_inv_b, a_inv = mode._particular
+        lam, v, v_inv = mode._eig
+        self.p1 = -(a_inv_b @ u_slope)
+        self.p0 = a_inv @ self.p1 - a_inv_b @ u_start
+        self.c = v_inv @ (x - self.p0)
+        self.lam, self.v = lam, v
+        self.a = cfv * self.c  # (nw, n)
+        self.a_rate = self.a * lam
+        self.alpha = cf @ self.p0 + df @ u_start
+        self.beta = cf @ self.p1 + df @ u_slope
+
+    def state(self, sigma: float) -> np.ndarray:
+        return (self.v @ (np.exp(self.lam * sigma) * self.c)).real + self.p0 + self.p1 * sigma
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        e = np.exp(self.lam * sigma)
+        f = (self.a[i] @ e).real + self.alpha[i] + self.beta[i] * sigma
+        fp = (self.a_rate[i] @ e).real + self.beta[i]
+        return float(f), float(fp)
+
+
+class _ExpmTrajectory(_Trajectory):
+    """The same by the augmented matrix exponential (singular ``A``: a flying body)."""
+
+    def __init__(self, mode, x, u_start, u_slope, cf, df) -> None:
+        self.mode, self.x, self.u_start, self.u_slope = mode, x, u_start, u_slope
+        self.cf, self.df = cf, df
+
+    def state(self, sigma: float) -> np.ndarray:
+        return self.mode.propagate_expm(self.x, self.u_start, self.u_slope, sigma)
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        xs = self.state(sigma) if sigma > 0.0 else self.x
+        us = self.u_start + self.u_slope * sigma
+        f = self.cf[i] @ xs + self.df[i] @ us
+        fp = self.cf[i] @ (self.mode.a @ xs + self.mode.b @ us) + self.df[i] @ self.u_slope
+        return float(f), float(fp)
 
 
 def expm_taylor(matrix: np.ndarray) -> np.ndarray:
@@ -380,7 +513,11 @@ def linear_recursion_loop(
 
 
 def _linear_recursion(
-    mode: _DiscreteMode, u: np.ndarray, x0: np.ndarray, out: np.ndarray | None = None
+    mode: _DiscreteMode,
+    u: np.ndarray,
+    x0: np.ndarray,
+    out: np.ndarray | None = None,
+    max_condition: float = _MAX_MODAL_CONDITION,
 ) -> np.ndarray:
     """Fast evaluation of the same recursion in modal coordinates, shape (N, n).
 
@@ -389,8 +526,9 @@ def _linear_recursion(
     given, receives the states (row 0 is ``x0``).
     """
     n_samples = len(u)
-    modal = mode.modal()
-    if modal is None or n_samples < 64:
+    modal = mode.modal(max_condition)
+    steps = n_samples - 1
+    if modal is None or (steps < 64 and steps > _MAX_BLOCKS * modal.block):
         x = linear_recursion_loop(mode.phi, mode.gamma0, mode.gamma1, u, x0)
         if out is None:
             return x
@@ -402,9 +540,27 @@ def _linear_recursion(
     y0 = modal.to_modal @ x0
     y = np.empty((n_samples, r), dtype=complex)
     y[0] = y0
-    for j, lam in enumerate(modal.lam):
-        y[1:, j] = scipy.signal.lfilter([1.0], [1.0, -lam], g[:, j], zi=[lam * y0[j]])[0]
+    if steps <= min(_SHORT_WINDOW, _MAX_BLOCKS * modal.block):
+        _blocked_recursion(modal, g, y)
+    else:
+        for j, lam in enumerate(modal.lam):
+            y[1:, j] = scipy.signal.lfilter([1.0], [1.0, -lam], g[:, j], zi=[lam * y0[j]])[0]
     return np.matmul(y.view(float), modal.output_map, out=out)
+
+
+def _blocked_recursion(modal: _ModalForm, g: np.ndarray, y: np.ndarray) -> None:
+    """``y[j+1] = lam y[j] + g[j]`` for all modes at once, in blocks of ``modal.block`` steps.
+
+    Within a block ``y[s+t] = lam^t (y[s] + sum_{i<t} lam^-(i+1) g[s+i])``; the block length
+    keeps ``|lam|^-t`` below ``_MAX_BLOCK_GROWTH`` so that rounding grows by at most that factor.
+    """
+    b = modal.block
+    n = len(g)
+    for s in range(0, n, b):
+        t = min(b, n - s)
+        acc = np.cumsum(modal.inv_powers[1 : t + 1] * g[s : s + t], axis=0)
+        acc += y[s]
+        y[s + 1 : s + t + 1] = modal.powers[1 : t + 1] * acc
 
 
 # -------------------------------------------------------------------- simulation core
@@ -509,37 +665,40 @@ def simulate_inputs(
             "initial_state", "shape", f"({model.n_states},)", f"{np.shape(initial_state)}"
         )
     cf, df = model.force_output()
-    all_contact = (True,) * nw
     x = np.empty((n_samples, model.n_states))
     contact = np.empty((n_samples, nw), bool)
     x[0] = x0
     contact[0] = (cf @ x0 + df @ u[0]) > 0 if lift_off else True
 
     k = 0
-    first_window = 4096 if lift_off else n_samples
-    window = first_window
+    window = _FIRST_WINDOW if lift_off else n_samples
     while k < n_samples - 1:
-        if fast and contact[k].all():
+        if fast:
+            # the linear recursion of the current mode over a window, then the first sample
+            # whose contact condition disagrees with the mode (vectorised)
+            pattern = tuple(bool(c) for c in contact[k])
             end = min(n_samples - 1, k + window)
-            mode = model.discrete(all_contact, dt)
+            mode = model.discrete(pattern, dt)
             x_k = x[k].copy()
-            # written in place; rows past a lift-off are overwritten by the stepping below
-            xw = _linear_recursion(mode, u[k : end + 1], x_k, out=x[k : end + 1])
+            # written in place; rows past a switch are overwritten by the stepping below
+            # modes with a wheel airborne: the modal form only where it is well conditioned
+            limit = _MAX_MODAL_CONDITION if all(pattern) else _MAX_AIRBORNE_CONDITION
+            xw = _linear_recursion(mode, u[k : end + 1], x_k, x[k : end + 1], limit)
             x[k] = x_k
             if lift_off:
                 force = xw[1:] @ cf.T + u[k + 1 : end + 1] @ df.T
-                bad = np.flatnonzero((force <= 0).any(axis=1))
+                bad = np.flatnonzero(((force > 0) != contact[k]).any(axis=1))
             else:
                 bad = np.empty(0, int)
             if bad.size == 0:
-                contact[k + 1 : end + 1] = True
+                contact[k + 1 : end + 1] = contact[k]
                 k = end
-                window = min(2 * window, 1 << 16)
+                window = min(2 * window, _LONGEST_WINDOW)
                 continue
-            good = bad[0]  # rows k+1 .. k+good are still in contact
-            contact[k + 1 : k + good + 1] = True
+            good = bad[0]  # rows k+1 .. k+good keep the mode
+            contact[k + 1 : k + good + 1] = contact[k]
             k += good
-            window = first_window
+            window = _FIRST_WINDOW
         # one exact step with switching from sample k to k+1
         x[k + 1], contact[k + 1] = _step(
             model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching
@@ -588,32 +747,20 @@ def _step(
         remaining = dt - tau
         u_start = u0 + slope * tau
         mode = model.discrete(tuple(contact), dt)
-        x_end = mode.propagate(x_start, u_start, slope, remaining)
-        wanted = (cf @ x_end + df @ u1) > 0
+        path = mode.trajectory(x_start, u_start, slope, cf, df)
+        x_end = path.state(remaining)
+        f_end = cf @ x_end + df @ u1
+        wanted = f_end > 0
         flips = np.flatnonzero(wanted != contact)
         if flips.size == 0:
             return x_end, contact
         best_sigma, best_wheel = remaining, int(flips[0])
         for i in flips:
             sign = 1.0 if contact[i] else -1.0
-
-            def g(
-                sigma: float,
-                i: int = i,
-                sign: float = sign,
-                mode: _DiscreteMode = mode,
-                x_start: np.ndarray = x_start,
-                u_start: np.ndarray = u_start,
-            ) -> float:
-                if sigma <= 0.0:
-                    return sign * 1e-300  # the mode's own sign at the start of the sub-step
-                xs = mode.propagate(x_start, u_start, slope, sigma)
-                return float(cf[i] @ xs + df[i] @ (u_start + slope * sigma))
-
-            sigma = scipy.optimize.brentq(g, 0.0, remaining, xtol=1e-12 * dt, rtol=1e-14)
+            sigma = path.crossing(int(i), sign, float(f_end[i]), remaining, 1e-12 * dt)
             if sigma < best_sigma:
                 best_sigma, best_wheel = sigma, int(i)
-        x_start = mode.propagate(x_start, u_start, slope, best_sigma)
+        x_start = path.state(best_sigma)
         tau += best_sigma
         contact[best_wheel] = not contact[best_wheel]
     return x_end, wanted
