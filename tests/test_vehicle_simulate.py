@@ -10,6 +10,7 @@ import pytest
 import yaml
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
 
 from pipeline.errors import InputError
 from pipeline.schema import WHEELS, load
@@ -316,3 +317,85 @@ def test_default_rate_is_finite_difference() -> None:
     w = np.linspace(0, 1, 11)[:, None] ** 2
     u = road_input_matrix(w, None, 0.1)
     np.testing.assert_allclose(u[:, 1], 2 * np.linspace(0, 1, 11), atol=1e-12)
+
+
+def event_reference(
+    model, t: np.ndarray, w: np.ndarray, dw: np.ndarray, x0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Contact force (N, nw) and airborne flags by solve_ivp run mode by mode.
+
+    Each contact mode's linear ODE is integrated (DOP853, rtol 1e-11) until one wheel's
+    ``F_lin`` crosses zero (a terminal event, located by solve_ivp's own root finder); the
+    mode is switched there and the integration restarted. Independent of the stepping code:
+    only the model's matrices are shared.
+    """
+    cf, df = model.force_output()
+    road = piecewise_linear(t, np.hstack([w, dw]))
+
+    def u_at(tt: float) -> np.ndarray:
+        return np.concatenate([road(tt), [1.0]])
+
+    contact = (cf @ x0 + df @ u_at(t[0])) > 0
+    force = np.zeros((len(t), model.n_wheels))
+    airborne = np.zeros((len(t), model.n_wheels), bool)
+    t0, x = float(t[0]), x0
+    while True:
+        a, b = model.state_space(tuple(bool(c) for c in contact))
+        events = []
+        for i in range(model.n_wheels):
+
+            def event(tt, xx, i=i):
+                return cf[i] @ xx + df[i] @ u_at(tt)
+
+            event.terminal = True
+            event.direction = -1.0 if contact[i] else 1.0
+            events.append(event)
+        inside = (t >= t0) & (t <= t[-1])
+        sol = solve_ivp(
+            lambda tt, xx, a=a, b=b: a @ xx + b @ u_at(tt),
+            (t0, t[-1]),
+            x,
+            method="DOP853",
+            t_eval=t[inside],
+            events=events,
+            rtol=1e-11,
+            atol=1e-14,
+            max_step=t[1] - t[0],
+        )
+        assert sol.success, sol.message
+        if len(sol.t):  # an event can come before the next sample
+            rows = np.flatnonzero(inside)[: len(sol.t)]
+            f = np.asarray(sol.y).T @ cf.T + np.array([u_at(tt) for tt in sol.t]) @ df.T
+            force[rows] = np.where(contact, f, 0.0)
+            airborne[rows] = ~contact
+        if sol.status != 1:
+            return force, airborne
+        fired = [i for i, te in enumerate(sol.t_events) if len(te)]
+        t0 = float(sol.t_events[fired[0]][0])
+        x = sol.y_events[fired[0]][0]
+        contact = contact.copy()
+        contact[fired[0]] = not contact[fired[0]]
+
+
+@pytest.mark.parametrize("builder", [full_car_model, four_quarter_cars_model])
+def test_lift_off_with_two_percent_airborne_matches_event_reference(vehicle, builder) -> None:
+    """A rough road scaled so that >= 2 % of the wheel samples are airborne (6.5 %, 88
+    switches): wheel loads within 1e-4 of the load range of an event-located solve_ivp
+    reference. Measured 9e-9 (full car) and 2.1e-5 (quarter cars: one wheel lifts off and
+    touches down inside one step, 0.55 dt airborne, which the stepping does not see - the
+    documented limitation (b) of :mod:`pipeline.vehicle.integrate`)."""
+    dt = 0.00225
+    t = np.arange(1000) * dt
+    w = rough_road(len(t), 4, dt, 0.0075, seed=11)
+    dw = np.gradient(w, dt, axis=0)
+    model = builder(vehicle)
+    result = simulate_road_input(model, t, w, dw)
+    assert result.airborne.mean() >= 0.02, result.airborne.mean()
+    switches = np.count_nonzero(np.diff(result.airborne, axis=0))
+    assert switches >= 20, switches
+    force, airborne = event_reference(model, t, w, dw, result.states[0])
+    span = np.ptp(force)
+    error = np.max(np.abs(result.wheel_load_N - force)) / span
+    assert error < 1e-4, error
+    near_zero = np.abs(force) < 1e-6 * span
+    assert np.all((result.airborne == airborne) | near_zero)
