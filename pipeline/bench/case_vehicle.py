@@ -9,6 +9,11 @@ solve the same linear problem. Baseline: :func:`scipy.integrate.solve_ivp` RK45 
 each timed ``repeats`` times, median reported. Targets: ratio >= 500 for the 7-DOF full car,
 max |difference| of the wheel loads <= 1e-4 of their range. The run with lift-off enabled is
 timed as well (information only).
+
+Lift-off: the same road scaled by ``LIFT_OFF_ROAD_SCALE`` (so that >= 2 % of the wheel samples
+are airborne), the 7-DOF with lift-off against without, in the same run
+(``liftoff_cost_ratio``, target <= 1.5), and against a solve_ivp reference with the unilateral
+contact force in its right-hand side (``liftoff_relative_diff``, target <= 1e-4 of the range).
 """
 
 from __future__ import annotations
@@ -23,6 +28,10 @@ from pipeline.vehicle.simulate import build_model, point_contact_input, simulate
 
 TARGET_RATIO = 500.0
 TARGET_RELATIVE_DIFF = 1e-4
+TARGET_LIFTOFF_COST_RATIO = 1.5
+#: Bench road heights times this: 2.1 % of the wheel samples (8.3 % of the samples with any
+#: wheel) airborne for the 7-DOF at 80 km/h.
+LIFT_OFF_ROAD_SCALE = 1.75
 SPEED_KMH = 80.0
 GD_N0_M3 = 256e-6  # ISO 8608 class C geometric mean at n0 = 0.1 cycles/m
 N0_CYCLES_PER_M = 0.1
@@ -50,9 +59,10 @@ def class_c_profile(length_m: float, sample_interval_m: float, seed: int) -> tup
     return sample_interval_m * np.arange(n), heights[:, 0], heights[:, 1]
 
 
-def _rk45_loads(model, time_s, height, rate, x0) -> np.ndarray:
+def _rk45_loads(model, time_s, height, rate, x0, lift_off: bool = False) -> np.ndarray:
     a, b = model.state_space()
     cf, df = model.force_output()
+    nb, nd = model.n_body, model.n_dof
     u = np.hstack([height, rate, np.ones((len(time_s), 1))])
     du = np.diff(u, axis=0)
     inv_dt = (len(time_s) - 1) / (time_s[-1] - time_s[0])
@@ -61,12 +71,19 @@ def _rk45_loads(model, time_s, height, rate, x0) -> np.ndarray:
     def rhs(t, x):
         s = (t - time_s[0]) * inv_dt
         k = min(int(s), last)
-        return a @ x + b @ (u[k] + (s - k) * du[k])
+        uk = u[k] + (s - k) * du[k]
+        xdot = a @ x + b @ uk
+        if lift_off:  # a tyre cannot pull: add back the pull of the linear contact force
+            pull = np.minimum(cf @ x + df @ uk, 0.0)
+            xdot[nd + nb :] -= pull / model.unsprung_mass_kg
+        return xdot
 
+    rtol, atol = (1e-8, 1e-11) if lift_off else (1e-6, 1e-9)
     sol = solve_ivp(
-        rhs, (time_s[0], time_s[-1]), x0, method="RK45", t_eval=time_s, rtol=1e-6, atol=1e-9
+        rhs, (time_s[0], time_s[-1]), x0, method="RK45", t_eval=time_s, rtol=rtol, atol=atol
     )
-    return sol.y.T @ cf.T + u @ df.T
+    force = sol.y.T @ cf.T + u @ df.T
+    return np.maximum(force, 0.0) if lift_off else force
 
 
 def _case(vehicle, model_name, time_s, distance_m, profile, repeats) -> dict:
@@ -104,6 +121,49 @@ def _case(vehicle, model_name, time_s, distance_m, profile, repeats) -> dict:
     }
 
 
+def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
+    """Cost of lift-off switching on the bench road scaled until >= 2 % of samples fly.
+
+    Same road, same 7-DOF model: ``simulate_on_profile`` with lift-off against without it
+    (the linear path), both timed here; agreement against solve_ivp (RK45, rtol 1e-8) with the
+    contact force ``max(F_lin, 0)`` in the right-hand side, over the first 4000 steps.
+    """
+    px, left, right = profile
+    scale = LIFT_OFF_ROAD_SCALE
+    left, right = scale * left, scale * right
+
+    def run_it(lift_off: bool):
+        return simulate_on_profile(
+            vehicle, "full_car", time_s, distance_m, px, left, right, lift_off=lift_off
+        )
+
+    run_it(True)  # warm-up (mode matrices are cached per model build, not across calls)
+    with_s, lifted = median_time(lambda: run_it(True), max(repeats, 1) * 3)
+    without_s, _ = median_time(lambda: run_it(False), max(repeats, 1) * 3)
+    model = build_model(vehicle, "full_car")
+    height, rate = point_contact_input(vehicle.wheelbase_m, time_s, distance_m, px, left, right)
+    n_ref = min(len(time_s), 4001)
+    reference = _rk45_loads(
+        model, time_s[:n_ref], height[:n_ref], rate[:n_ref], lifted.states[0], lift_off=True
+    )
+    diff = np.abs(lifted.wheel_load_N[:n_ref] - reference)
+    span = float(np.ptp(reference))
+    airborne = lifted.airborne
+    return {
+        "road_scale": scale,
+        "with_s": with_s,
+        "without_s": without_s,
+        "cost_ratio": with_s / without_s,
+        "us_per_step": 1e6 * with_s / len(time_s),
+        "us_per_step_without": 1e6 * without_s / len(time_s),
+        "airborne_fraction_wheel_samples": float(airborne.mean()),
+        "airborne_fraction_any_wheel": float(airborne.any(axis=1).mean()),
+        "switches": int(np.count_nonzero(np.diff(airborne, axis=0))),
+        "reference_steps": int(n_ref - 1),
+        "relative_diff": float(diff.max() / span),
+    }
+
+
 def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time ours and the RK45 baseline for the full car and the quarter cars."""
     length_m = 200.0 if quick else 2000.0
@@ -116,6 +176,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
     distance_m = vehicle.wheelbase_m + 0.5 + speed_mps * time_s
     full = _case(vehicle, "full_car", time_s, distance_m, profile, repeats)
     quarter = _case(vehicle, "quarter_car", time_s, distance_m, profile, repeats)
+    lift = _lift_off_case(vehicle, time_s, distance_m, profile, repeats)
     return {
         "case": "vehicle",
         "n_samples": int(n_samples),
@@ -133,4 +194,10 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
         "target_relative_diff": TARGET_RELATIVE_DIFF,
         "full_car": full,
         "quarter_car": quarter,
+        "liftoff_cost_ratio": lift["cost_ratio"],
+        "liftoff_us_per_step": lift["us_per_step"],
+        "liftoff_relative_diff": lift["relative_diff"],
+        "liftoff_airborne_fraction": lift["airborne_fraction_wheel_samples"],
+        "target_liftoff_cost_ratio": TARGET_LIFTOFF_COST_RATIO,
+        "liftoff": lift,
     }

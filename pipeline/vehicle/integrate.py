@@ -75,7 +75,7 @@ _MAX_BLOCKS = 8
 #: Largest growth ``|lam|^-t`` allowed inside one closed-form block.
 _MAX_BLOCK_GROWTH = 1e3
 #: First window after a switch (steps); doubled after every window without a switch.
-_FIRST_WINDOW = 32
+_FIRST_WINDOW = 16
 _LONGEST_WINDOW = 1 << 16
 
 
@@ -701,7 +701,7 @@ def simulate_inputs(
             window = _FIRST_WINDOW
         # one exact step with switching from sample k to k+1
         x[k + 1], contact[k + 1] = _step(
-            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching
+            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching, fast
         )
         k += 1
 
@@ -729,17 +729,21 @@ def _step(
     df: np.ndarray,
     lift_off: bool,
     switching: Switching,
+    known_switch: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """One step from sample ``x`` to the next; ``known_switch``: a wheel is known to switch
+    (the fast path saw it), so the plain step in the current mode is skipped."""
     contact = contact.copy() if lift_off else np.ones_like(contact)
-    mode = model.discrete(tuple(contact), dt)
-    x_end = mode.phi @ x + mode.gamma0 @ u0 + mode.gamma1 @ u1
-    if not lift_off:
-        return x_end, contact
-    wanted = (cf @ x_end + df @ u1) > 0
-    if (wanted == contact).all():
-        return x_end, contact
-    if switching == "sample":
-        return x_end, wanted
+    if not (known_switch and switching == "refine"):
+        mode = model.discrete(tuple(contact), dt)
+        x_end = mode.phi @ x + mode.gamma0 @ u0 + mode.gamma1 @ u1
+        if not lift_off:
+            return x_end, contact
+        wanted = (cf @ x_end + df @ u1) > 0
+        if (wanted == contact).all():
+            return x_end, contact
+        if switching == "sample":
+            return x_end, wanted
     slope = (u1 - u0) / dt
     tau = 0.0
     x_start = x
