@@ -32,20 +32,24 @@ such input)::
     Gamma1 = E2 / dt,  Gamma0 = E1 - E2 / dt
 
 Switching. With ``switching="refine"`` (default) a step whose end state disagrees with its mode
-(``F_lin > 0`` vs contact) is split at the switching instant, found by Brent's method on
-``F_lin`` of the exactly propagated sub-step (time tolerance ``1e-12 dt``); the rest of the step
-is propagated in the new mode, repeatedly if several wheels switch in the same step. The
+(``F_lin > 0`` vs contact) is split at the switching instant, found by Newton's method
+(bracketed, bisection as safeguard) on ``F_lin`` of the exact sub-step trajectory - in closed
+form ``Re(sum_j a_j e^{lam_j s}) + alpha + beta s`` from the eigen-decomposition of ``A``, or by
+the augmented exponential where ``A`` is singular (time tolerance ``1e-12 dt``); the rest of
+the step is propagated in the new mode, repeatedly if several wheels switch in the same step. The
 remaining error is (a) the first-order-hold approximation of the input itself, O(dt^2), the same
 as without lift-off, and (b) a lift-off and touch-down of the same wheel inside ONE step is not
 seen (the wheel is treated as in contact for that step); the airborne time missed this way is
 below ``dt`` per event and vanishes as ``dt -> 0``. With ``switching="sample"`` the mode is only
 updated at the samples; its error is first order in ``dt`` (kept for comparison and tests).
 
-Fast path. In contact the recursion is linear time invariant; it is evaluated in the modal
-coordinates of ``Phi`` (``Phi = V diag(lambda) V^-1``) as ``n`` first-order complex recursions
-with :func:`scipy.signal.lfilter`. With lift-off enabled the fast path runs in windows and hands
-over to the stepping loop from the first sample where a wheel would lift off until every wheel
-is back in contact.
+Fast path. Within one contact mode the recursion is linear time invariant; it is evaluated in
+the modal coordinates of ``Phi`` (``Phi = V diag(lambda) V^-1``) as ``n`` first-order complex
+recursions, with :func:`scipy.signal.lfilter` per mode for long windows and in closed-form
+blocks for all modes at once for short ones (the plain loop where ``V`` is badly conditioned).
+With lift-off enabled it runs in windows (16 steps after a switch, doubling), in whatever mode
+the wheels are in; the first sample whose contact condition disagrees with the mode (found
+vectorised) hands that one step to the switching refinement above.
 """
 
 from __future__ import annotations
@@ -77,6 +81,7 @@ _MAX_BLOCK_GROWTH = 1e3
 #: First window after a switch (steps); doubled after every window without a switch.
 _FIRST_WINDOW = 16
 _LONGEST_WINDOW = 1 << 16
+_GROWTH = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -693,7 +698,7 @@ def simulate_inputs(
             if bad.size == 0:
                 contact[k + 1 : end + 1] = contact[k]
                 k = end
-                window = min(2 * window, _LONGEST_WINDOW)
+                window = min(_GROWTH * window, _LONGEST_WINDOW)
                 continue
             good = bad[0]  # rows k+1 .. k+good keep the mode
             contact[k + 1 : k + good + 1] = contact[k]
