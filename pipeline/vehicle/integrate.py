@@ -356,18 +356,36 @@ class _DiscreteMode:
         eig = self._eigen()
         if eig is None:
             return _ExpmTrajectory(self, x, u_start, u_slope, cf, df)
-        if not hasattr(self, "_particular"):
-            lam, v, v_inv = eig
-            a_inv_b = (v @ ((v_inv @ self.b) / lam[:, None])).real
-            a_inv = (v @ (v_inv / lam[:, None])).real
-            self._particular = (a_inv_b, a_inv)
-            self._force_modal: dict[int, np.ndarray] = {}
-        key = id(cf)
-        cfv = self._force_modal.get(key)
-        if cfv is None:
-            cfv = cf @ eig[1]
-            self._force_modal[key] = cfv
-        return _ModalTrajectory(self, x, u_start, u_slope, cf, df, cfv)
+        # cf, df are the model's force output (the same for every call on this model)
+        maps = getattr(self, "_trajectory_maps", None)
+        if maps is None:
+            maps = self._build_trajectory_maps(eig, cf, df)
+            self._trajectory_maps = maps
+        return _ModalTrajectory(maps, x, u_start, u_slope)
+
+    def _build_trajectory_maps(self, eig, cf: np.ndarray, df: np.ndarray) -> tuple:
+        """Matrices from ``z = [x, u_start, u_slope]`` to the closed-form trajectory."""
+        lam, v, v_inv = eig
+        n, m = self.b.shape
+        a_inv_b = (v @ ((v_inv @ self.b) / lam[:, None])).real
+        a_inv = (v @ (v_inv / lam[:, None])).real
+        # p1 = -A^-1 B u_slope, p0 = A^-1 p1 - A^-1 B u_start
+        p_map = np.zeros((2 * n, n + 2 * m))
+        p_map[:n, n : n + m] = -a_inv_b
+        p_map[:n, n + m :] = -a_inv @ a_inv_b
+        p_map[n:, n + m :] = -a_inv_b
+        shift = -p_map[:n].copy()
+        shift[:, :n] += np.eye(n)
+        c_map = v_inv @ shift  # c = V^-1 (x - p0)
+        nw = cf.shape[0]
+        ab_map = np.zeros((2 * nw, n + 2 * m))
+        ab_map[:nw] = cf @ p_map[:n]
+        ab_map[:nw, n : n + m] += df
+        ab_map[nw:] = cf @ p_map[n:]
+        ab_map[nw:, n + m :] += df
+        cfv = cf @ v
+        rates = np.stack([cfv, cfv * lam], axis=1)  # (nw, 2, n)
+        return (lam, v, p_map, c_map, ab_map, rates, n, nw)
 
     def propagate(
         self, x: np.ndarray, u_start: np.ndarray, u_slope: np.ndarray, tau_s: float
@@ -445,26 +463,23 @@ class _Trajectory:
 class _ModalTrajectory(_Trajectory):
     """``x(s) = Re(V (e^{lam s} c)) + p0 + p1 s`` for an invertible, diagonalisable ``A``."""
 
-    def __init__(self, mode, x, u_start, u_slope, cf, df, cfv) -> None:
-        a_inv_b, a_inv = mode._particular
-        lam, v, v_inv = mode._eig
-        self.p1 = -(a_inv_b @ u_slope)
-        self.p0 = a_inv @ self.p1 - a_inv_b @ u_start
-        self.c = v_inv @ (x - self.p0)
-        self.lam, self.v = lam, v
-        self.a = cfv * self.c  # (nw, n)
-        self.a_rate = self.a * lam
-        self.alpha = cf @ self.p0 + df @ u_start
-        self.beta = cf @ self.p1 + df @ u_slope
+    def __init__(self, maps: tuple, x, u_start, u_slope) -> None:
+        lam, v, p_map, c_map, ab_map, rates, n, nw = maps
+        z = np.concatenate([x, u_start, u_slope])
+        self.lam, self.v, self.n, self.nw = lam, v, n, nw
+        self.p = p_map @ z  # [p0, p1]
+        self.c = c_map @ z
+        self.ab = ab_map @ z  # [alpha, beta] per wheel
+        self.coef = rates * self.c  # (nw, 2, n): F and dF/dt modal weights
 
     def state(self, sigma: float) -> np.ndarray:
-        return (self.v @ (np.exp(self.lam * sigma) * self.c)).real + self.p0 + self.p1 * sigma
+        n = self.n
+        return (self.v @ (np.exp(self.lam * sigma) * self.c)).real + self.p[:n] + self.p[n:] * sigma
 
     def force(self, i: int, sigma: float) -> tuple[float, float]:
-        e = np.exp(self.lam * sigma)
-        f = (self.a[i] @ e).real + self.alpha[i] + self.beta[i] * sigma
-        fp = (self.a_rate[i] @ e).real + self.beta[i]
-        return float(f), float(fp)
+        f, fp = (self.coef[i] @ np.exp(self.lam * sigma)).real
+        beta = self.ab[self.nw + i]
+        return float(f + self.ab[i] + beta * sigma), float(fp + beta)
 
 
 class _ExpmTrajectory(_Trajectory):
