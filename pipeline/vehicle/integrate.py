@@ -32,20 +32,24 @@ such input)::
     Gamma1 = E2 / dt,  Gamma0 = E1 - E2 / dt
 
 Switching. With ``switching="refine"`` (default) a step whose end state disagrees with its mode
-(``F_lin > 0`` vs contact) is split at the switching instant, found by Brent's method on
-``F_lin`` of the exactly propagated sub-step (time tolerance ``1e-12 dt``); the rest of the step
-is propagated in the new mode, repeatedly if several wheels switch in the same step. The
+(``F_lin > 0`` vs contact) is split at the switching instant, found by Newton's method
+(bracketed, bisection as safeguard) on ``F_lin`` of the exact sub-step trajectory - in closed
+form ``Re(sum_j a_j e^{lam_j s}) + alpha + beta s`` from the eigen-decomposition of ``A``, or by
+the augmented exponential where ``A`` is singular (time tolerance ``1e-12 dt``); the rest of
+the step is propagated in the new mode, repeatedly if several wheels switch in the same step. The
 remaining error is (a) the first-order-hold approximation of the input itself, O(dt^2), the same
 as without lift-off, and (b) a lift-off and touch-down of the same wheel inside ONE step is not
 seen (the wheel is treated as in contact for that step); the airborne time missed this way is
 below ``dt`` per event and vanishes as ``dt -> 0``. With ``switching="sample"`` the mode is only
 updated at the samples; its error is first order in ``dt`` (kept for comparison and tests).
 
-Fast path. In contact the recursion is linear time invariant; it is evaluated in the modal
-coordinates of ``Phi`` (``Phi = V diag(lambda) V^-1``) as ``n`` first-order complex recursions
-with :func:`scipy.signal.lfilter`. With lift-off enabled the fast path runs in windows and hands
-over to the stepping loop from the first sample where a wheel would lift off until every wheel
-is back in contact.
+Fast path. Within one contact mode the recursion is linear time invariant; it is evaluated in
+the modal coordinates of ``Phi`` (``Phi = V diag(lambda) V^-1``) as ``n`` first-order complex
+recursions, with :func:`scipy.signal.lfilter` per mode for long windows and in closed-form
+blocks for all modes at once for short ones (the plain loop where ``V`` is badly conditioned).
+With lift-off enabled it runs in windows (16 steps after a switch, doubling), in whatever mode
+the wheels are in; the first sample whose contact condition disagrees with the mode (found
+vectorised) hands that one step to the switching refinement above.
 """
 
 from __future__ import annotations
@@ -65,6 +69,19 @@ Switching = Literal["refine", "sample"]
 _MAX_SWITCHES_PER_STEP = 16
 #: Largest condition number of the eigenvector matrix accepted for the modal fast path.
 _MAX_MODAL_CONDITION = 1e8
+#: The same for modes with a wheel airborne (some are nearly defective).
+_MAX_AIRBORNE_CONDITION = 1e4
+#: Windows up to this many steps run the modal recursion in closed-form blocks (all modes at
+#: once) instead of one ``lfilter`` call per mode, whose fixed cost dominates short windows.
+_SHORT_WINDOW = 512
+#: Most closed-form blocks per window (beyond, one lfilter per mode or the plain loop).
+_MAX_BLOCKS = 8
+#: Largest growth ``|lam|^-t`` allowed inside one closed-form block.
+_MAX_BLOCK_GROWTH = 1e3
+#: First window after a switch (steps); doubled after every window without a switch.
+_FIRST_WINDOW = 16
+_LONGEST_WINDOW = 1 << 16
+_GROWTH = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,6 +252,9 @@ class _ModalForm:
     to_modal: np.ndarray
     input_map: np.ndarray
     output_map: np.ndarray
+    block: int
+    powers: np.ndarray
+    inv_powers: np.ndarray
 
     @classmethod
     def build(
@@ -253,7 +273,14 @@ class _ModalForm:
         output_map = np.empty((2 * r, w.shape[0]))
         output_map[0::2] = w.real.T
         output_map[1::2] = -w.imag.T
-        return cls(lam, w, h0, h1, to_modal, input_map, output_map)
+        smallest = float(np.min(np.abs(lam)))
+        decay = -np.log(smallest) if 0.0 < smallest < 1.0 else 0.0
+        block = _SHORT_WINDOW if decay == 0.0 else int(np.log(_MAX_BLOCK_GROWTH) / decay)
+        block = max(1, min(_SHORT_WINDOW, block))
+        steps = np.arange(block + 1)[:, None]
+        powers = lam[None, :] ** steps
+        inv_powers = (1.0 / lam[None, :]) ** steps
+        return cls(lam, w, h0, h1, to_modal, input_map, output_map, block, powers, inv_powers)
 
 
 class _DiscreteMode:
@@ -274,11 +301,13 @@ class _DiscreteMode:
         self._modal: _ModalForm | None = None
         self._modal_ok: bool | None = None
 
-    def modal(self) -> _ModalForm | None:
-        """Modal form of the recursion, or None if ``Phi`` is badly conditioned."""
+    def modal(self, max_condition: float = _MAX_MODAL_CONDITION) -> _ModalForm | None:
+        """Modal form of the recursion, or None if the condition number of ``Phi``'s
+        eigenvectors is ``max_condition`` or more."""
         if self._modal_ok is None:
             lam, v = np.linalg.eig(self.phi)
-            ok = bool(np.linalg.cond(v) < _MAX_MODAL_CONDITION)
+            self._condition = float(np.linalg.cond(v))
+            ok = bool(self._condition < _MAX_MODAL_CONDITION)
             self._modal_ok = ok
             if ok:
                 v_inv = np.linalg.inv(v)
@@ -304,7 +333,7 @@ class _DiscreteMode:
                 h0 = v_inv[keep_arr] @ self.gamma0
                 h1 = v_inv[keep_arr] @ self.gamma1
                 self._modal = _ModalForm.build(lam[keep_arr], w, h0, h1, v_inv[keep_arr])
-        return self._modal
+        return self._modal if self._condition < max_condition else None
 
     def _eigen(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Eigen-decomposition of ``A`` if ``A`` is invertible and well conditioned."""
@@ -314,6 +343,49 @@ class _DiscreteMode:
             ok = np.linalg.cond(self.a) < 1e12 and np.linalg.cond(v) < 1e6
             self._eig = (lam, v, np.linalg.inv(v)) if ok else None
         return self._eig
+
+    def trajectory(
+        self,
+        x: np.ndarray,
+        u_start: np.ndarray,
+        u_slope: np.ndarray,
+        cf: np.ndarray,
+        df: np.ndarray,
+    ) -> _Trajectory:
+        """The exact motion from ``x`` under input ``u_start + u_slope * t`` in this mode."""
+        eig = self._eigen()
+        if eig is None:
+            return _ExpmTrajectory(self, x, u_start, u_slope, cf, df)
+        # cf, df are the model's force output (the same for every call on this model)
+        maps = getattr(self, "_trajectory_maps", None)
+        if maps is None:
+            maps = self._build_trajectory_maps(eig, cf, df)
+            self._trajectory_maps = maps
+        return _ModalTrajectory(maps, x, u_start, u_slope)
+
+    def _build_trajectory_maps(self, eig, cf: np.ndarray, df: np.ndarray) -> tuple:
+        """Matrices from ``z = [x, u_start, u_slope]`` to the closed-form trajectory."""
+        lam, v, v_inv = eig
+        n, m = self.b.shape
+        a_inv_b = (v @ ((v_inv @ self.b) / lam[:, None])).real
+        a_inv = (v @ (v_inv / lam[:, None])).real
+        # p1 = -A^-1 B u_slope, p0 = A^-1 p1 - A^-1 B u_start
+        p_map = np.zeros((2 * n, n + 2 * m))
+        p_map[:n, n : n + m] = -a_inv_b
+        p_map[:n, n + m :] = -a_inv @ a_inv_b
+        p_map[n:, n + m :] = -a_inv_b
+        shift = -p_map[:n].copy()
+        shift[:, :n] += np.eye(n)
+        c_map = v_inv @ shift  # c = V^-1 (x - p0)
+        nw = cf.shape[0]
+        ab_map = np.zeros((2 * nw, n + 2 * m))
+        ab_map[:nw] = cf @ p_map[:n]
+        ab_map[:nw, n : n + m] += df
+        ab_map[nw:] = cf @ p_map[n:]
+        ab_map[nw:, n + m :] += df
+        cfv = cf @ v
+        rates = np.stack([cfv, cfv * lam], axis=1)  # (nw, 2, n)
+        return (lam, v, p_map, c_map, ab_map, rates, n, nw)
 
     def propagate(
         self, x: np.ndarray, u_start: np.ndarray, u_slope: np.ndarray, tau_s: float
@@ -345,6 +417,87 @@ class _DiscreteMode:
         aug[n, n + 1] = 1.0
         z0 = np.concatenate([x, [0.0, 1.0]])
         return (expm_taylor(aug * tau_s) @ z0)[:n]
+
+
+class _Trajectory:
+    """Exact state ``x(sigma)`` and wheel forces ``F_lin(sigma)`` within one sub-step."""
+
+    def state(self, sigma: float) -> np.ndarray:
+        raise NotImplementedError
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        """``F_lin`` of wheel ``i`` and its time derivative at ``sigma``, N and N/s."""
+        raise NotImplementedError
+
+    def crossing(self, i: int, sign: float, f_end: float, length: float, xtol: float) -> float:
+        """Instant in ``(0, length]`` where ``F_lin`` of wheel ``i`` changes sign.
+
+        ``sign`` is the mode's own sign of ``F_lin`` at the start (+1 in contact), ``f_end``
+        the (opposite-signed) value at ``length``. Newton's method on the exact trajectory,
+        kept inside the bracket by bisection; stops when the step is below ``xtol``.
+        """
+        lo, hi = 0.0, length
+        f0, _ = self.force(i, 0.0)
+        if sign * f0 > 0.0 and f0 != f_end:
+            sigma = length * f0 / (f0 - f_end)  # secant guess
+        else:
+            sigma = 0.5 * length
+        for _ in range(100):
+            f, fp = self.force(i, sigma)
+            if f == 0.0:
+                return sigma
+            if sign * f > 0.0:
+                lo = sigma
+            else:
+                hi = sigma
+            step = f / fp if fp != 0.0 else np.inf
+            new = sigma - step
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - sigma) <= xtol or hi - lo <= xtol:
+                return new
+            sigma = new
+        return sigma
+
+
+class _ModalTrajectory(_Trajectory):
+    """``x(s) = Re(V (e^{lam s} c)) + p0 + p1 s`` for an invertible, diagonalisable ``A``."""
+
+    def __init__(self, maps: tuple, x, u_start, u_slope) -> None:
+        lam, v, p_map, c_map, ab_map, rates, n, nw = maps
+        z = np.concatenate([x, u_start, u_slope])
+        self.lam, self.v, self.n, self.nw = lam, v, n, nw
+        self.p = p_map @ z  # [p0, p1]
+        self.c = c_map @ z
+        self.ab = ab_map @ z  # [alpha, beta] per wheel
+        self.coef = rates * self.c  # (nw, 2, n): F and dF/dt modal weights
+
+    def state(self, sigma: float) -> np.ndarray:
+        n = self.n
+        return (self.v @ (np.exp(self.lam * sigma) * self.c)).real + self.p[:n] + self.p[n:] * sigma
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        f, fp = (self.coef[i] @ np.exp(self.lam * sigma)).real
+        beta = self.ab[self.nw + i]
+        return float(f + self.ab[i] + beta * sigma), float(fp + beta)
+
+
+class _ExpmTrajectory(_Trajectory):
+    """The same by the augmented matrix exponential (singular ``A``: a flying body)."""
+
+    def __init__(self, mode, x, u_start, u_slope, cf, df) -> None:
+        self.mode, self.x, self.u_start, self.u_slope = mode, x, u_start, u_slope
+        self.cf, self.df = cf, df
+
+    def state(self, sigma: float) -> np.ndarray:
+        return self.mode.propagate_expm(self.x, self.u_start, self.u_slope, sigma)
+
+    def force(self, i: int, sigma: float) -> tuple[float, float]:
+        xs = self.state(sigma) if sigma > 0.0 else self.x
+        us = self.u_start + self.u_slope * sigma
+        f = self.cf[i] @ xs + self.df[i] @ us
+        fp = self.cf[i] @ (self.mode.a @ xs + self.mode.b @ us) + self.df[i] @ self.u_slope
+        return float(f), float(fp)
 
 
 def expm_taylor(matrix: np.ndarray) -> np.ndarray:
@@ -380,7 +533,11 @@ def linear_recursion_loop(
 
 
 def _linear_recursion(
-    mode: _DiscreteMode, u: np.ndarray, x0: np.ndarray, out: np.ndarray | None = None
+    mode: _DiscreteMode,
+    u: np.ndarray,
+    x0: np.ndarray,
+    out: np.ndarray | None = None,
+    max_condition: float = _MAX_MODAL_CONDITION,
 ) -> np.ndarray:
     """Fast evaluation of the same recursion in modal coordinates, shape (N, n).
 
@@ -389,8 +546,9 @@ def _linear_recursion(
     given, receives the states (row 0 is ``x0``).
     """
     n_samples = len(u)
-    modal = mode.modal()
-    if modal is None or n_samples < 64:
+    modal = mode.modal(max_condition)
+    steps = n_samples - 1
+    if modal is None or (steps < 64 and steps > _MAX_BLOCKS * modal.block):
         x = linear_recursion_loop(mode.phi, mode.gamma0, mode.gamma1, u, x0)
         if out is None:
             return x
@@ -402,9 +560,27 @@ def _linear_recursion(
     y0 = modal.to_modal @ x0
     y = np.empty((n_samples, r), dtype=complex)
     y[0] = y0
-    for j, lam in enumerate(modal.lam):
-        y[1:, j] = scipy.signal.lfilter([1.0], [1.0, -lam], g[:, j], zi=[lam * y0[j]])[0]
+    if steps <= min(_SHORT_WINDOW, _MAX_BLOCKS * modal.block):
+        _blocked_recursion(modal, g, y)
+    else:
+        for j, lam in enumerate(modal.lam):
+            y[1:, j] = scipy.signal.lfilter([1.0], [1.0, -lam], g[:, j], zi=[lam * y0[j]])[0]
     return np.matmul(y.view(float), modal.output_map, out=out)
+
+
+def _blocked_recursion(modal: _ModalForm, g: np.ndarray, y: np.ndarray) -> None:
+    """``y[j+1] = lam y[j] + g[j]`` for all modes at once, in blocks of ``modal.block`` steps.
+
+    Within a block ``y[s+t] = lam^t (y[s] + sum_{i<t} lam^-(i+1) g[s+i])``; the block length
+    keeps ``|lam|^-t`` below ``_MAX_BLOCK_GROWTH`` so that rounding grows by at most that factor.
+    """
+    b = modal.block
+    n = len(g)
+    for s in range(0, n, b):
+        t = min(b, n - s)
+        acc = np.cumsum(modal.inv_powers[1 : t + 1] * g[s : s + t], axis=0)
+        acc += y[s]
+        y[s + 1 : s + t + 1] = modal.powers[1 : t + 1] * acc
 
 
 # -------------------------------------------------------------------- simulation core
@@ -509,40 +685,43 @@ def simulate_inputs(
             "initial_state", "shape", f"({model.n_states},)", f"{np.shape(initial_state)}"
         )
     cf, df = model.force_output()
-    all_contact = (True,) * nw
     x = np.empty((n_samples, model.n_states))
     contact = np.empty((n_samples, nw), bool)
     x[0] = x0
     contact[0] = (cf @ x0 + df @ u[0]) > 0 if lift_off else True
 
     k = 0
-    first_window = 4096 if lift_off else n_samples
-    window = first_window
+    window = _FIRST_WINDOW if lift_off else n_samples
     while k < n_samples - 1:
-        if fast and contact[k].all():
+        if fast:
+            # the linear recursion of the current mode over a window, then the first sample
+            # whose contact condition disagrees with the mode (vectorised)
+            pattern = tuple(bool(c) for c in contact[k])
             end = min(n_samples - 1, k + window)
-            mode = model.discrete(all_contact, dt)
+            mode = model.discrete(pattern, dt)
             x_k = x[k].copy()
-            # written in place; rows past a lift-off are overwritten by the stepping below
-            xw = _linear_recursion(mode, u[k : end + 1], x_k, out=x[k : end + 1])
+            # written in place; rows past a switch are overwritten by the stepping below
+            # modes with a wheel airborne: the modal form only where it is well conditioned
+            limit = _MAX_MODAL_CONDITION if all(pattern) else _MAX_AIRBORNE_CONDITION
+            xw = _linear_recursion(mode, u[k : end + 1], x_k, x[k : end + 1], limit)
             x[k] = x_k
             if lift_off:
                 force = xw[1:] @ cf.T + u[k + 1 : end + 1] @ df.T
-                bad = np.flatnonzero((force <= 0).any(axis=1))
+                bad = np.flatnonzero(((force > 0) != contact[k]).any(axis=1))
             else:
                 bad = np.empty(0, int)
             if bad.size == 0:
-                contact[k + 1 : end + 1] = True
+                contact[k + 1 : end + 1] = contact[k]
                 k = end
-                window = min(2 * window, 1 << 16)
+                window = min(_GROWTH * window, _LONGEST_WINDOW)
                 continue
-            good = bad[0]  # rows k+1 .. k+good are still in contact
-            contact[k + 1 : k + good + 1] = True
+            good = bad[0]  # rows k+1 .. k+good keep the mode
+            contact[k + 1 : k + good + 1] = contact[k]
             k += good
-            window = first_window
+            window = _FIRST_WINDOW
         # one exact step with switching from sample k to k+1
         x[k + 1], contact[k + 1] = _step(
-            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching
+            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching, fast
         )
         k += 1
 
@@ -570,17 +749,21 @@ def _step(
     df: np.ndarray,
     lift_off: bool,
     switching: Switching,
+    known_switch: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """One step from sample ``x`` to the next; ``known_switch``: a wheel is known to switch
+    (the fast path saw it), so the plain step in the current mode is skipped."""
     contact = contact.copy() if lift_off else np.ones_like(contact)
-    mode = model.discrete(tuple(contact), dt)
-    x_end = mode.phi @ x + mode.gamma0 @ u0 + mode.gamma1 @ u1
-    if not lift_off:
-        return x_end, contact
-    wanted = (cf @ x_end + df @ u1) > 0
-    if (wanted == contact).all():
-        return x_end, contact
-    if switching == "sample":
-        return x_end, wanted
+    if not (known_switch and switching == "refine"):
+        mode = model.discrete(tuple(contact), dt)
+        x_end = mode.phi @ x + mode.gamma0 @ u0 + mode.gamma1 @ u1
+        if not lift_off:
+            return x_end, contact
+        wanted = (cf @ x_end + df @ u1) > 0
+        if (wanted == contact).all():
+            return x_end, contact
+        if switching == "sample":
+            return x_end, wanted
     slope = (u1 - u0) / dt
     tau = 0.0
     x_start = x
@@ -588,32 +771,20 @@ def _step(
         remaining = dt - tau
         u_start = u0 + slope * tau
         mode = model.discrete(tuple(contact), dt)
-        x_end = mode.propagate(x_start, u_start, slope, remaining)
-        wanted = (cf @ x_end + df @ u1) > 0
+        path = mode.trajectory(x_start, u_start, slope, cf, df)
+        x_end = path.state(remaining)
+        f_end = cf @ x_end + df @ u1
+        wanted = f_end > 0
         flips = np.flatnonzero(wanted != contact)
         if flips.size == 0:
             return x_end, contact
         best_sigma, best_wheel = remaining, int(flips[0])
         for i in flips:
             sign = 1.0 if contact[i] else -1.0
-
-            def g(
-                sigma: float,
-                i: int = i,
-                sign: float = sign,
-                mode: _DiscreteMode = mode,
-                x_start: np.ndarray = x_start,
-                u_start: np.ndarray = u_start,
-            ) -> float:
-                if sigma <= 0.0:
-                    return sign * 1e-300  # the mode's own sign at the start of the sub-step
-                xs = mode.propagate(x_start, u_start, slope, sigma)
-                return float(cf[i] @ xs + df[i] @ (u_start + slope * sigma))
-
-            sigma = scipy.optimize.brentq(g, 0.0, remaining, xtol=1e-12 * dt, rtol=1e-14)
+            sigma = path.crossing(int(i), sign, float(f_end[i]), remaining, 1e-12 * dt)
             if sigma < best_sigma:
                 best_sigma, best_wheel = sigma, int(i)
-        x_start = mode.propagate(x_start, u_start, slope, best_sigma)
+        x_start = path.state(best_sigma)
         tau += best_sigma
         contact[best_wheel] = not contact[best_wheel]
     return x_end, wanted
