@@ -16,7 +16,7 @@ import yaml
 
 from pipeline.bench.case_end_to_end import stage_times
 from pipeline.io.workspace import copy_repository
-from pipeline.stages import PER_DRIVE_STAGES
+from pipeline.registry import PER_DRIVE_STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "tests" / "bad_inputs"

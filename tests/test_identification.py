@@ -391,9 +391,9 @@ def test_full_chain_identification(tmp_path, road_class, source, seed):
     import yaml
 
     from pipeline.config import load_config
+    from pipeline.fleet.executor import run_stage
     from pipeline.io.raw_writer import write_raw_drive
     from pipeline.paths import Paths
-    from pipeline.stages import run_stage
     from pipeline.stages.identify import identify_drive
     from pipeline.synth.drive import DriveSpec, synthesize_drive
 

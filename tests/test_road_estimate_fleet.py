@@ -15,13 +15,13 @@ import yaml
 from test_road_estimate import _coherence, _summary, _synth_case
 
 from pipeline.config import load_config
+from pipeline.fleet.executor import run_stage
 from pipeline.fleet.synthetic import vehicle_mapping
 from pipeline.io.parquet import read_table
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.road.roughness import ROUGHNESS_COLUMNS
-from pipeline.stages import run_stage
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,12 +28,12 @@ _ROOT = Path(__file__).resolve().parents[2]
 def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time the two stages; return a JSON-able summary."""
     from pipeline.config import load_config
+    from pipeline.fleet.executor import run_stage
     from pipeline.identification.model import DYNAMIC_NAMES, get_value
     from pipeline.io.raw_writer import write_raw_drive
     from pipeline.io.vehicle import read_vehicle
     from pipeline.paths import Paths
     from pipeline.stages import identify as identify_stage
-    from pipeline.stages import run_stage
     from pipeline.stages import simulate as simulate_stage
     from pipeline.synth.drive import DriveSpec, synthesize_drive
 

@@ -26,11 +26,12 @@ TARGET_RATIO = 1.0
 def run(repeats: int = 3, quick: bool = False, root: Path | None = None) -> dict:
     """Time both stages on one synthetic drive (``quick``: 2 x 1000 m)."""
     from pipeline.config import load_config
+    from pipeline.fleet.executor import run_stage
     from pipeline.io.parquet import read_table
     from pipeline.io.raw_writer import write_raw_drive
     from pipeline.io.vehicle import read_vehicle
     from pipeline.paths import Paths
-    from pipeline.stages import road_estimate, run_stage, simulate
+    from pipeline.stages import road_estimate, simulate
     from pipeline.synth.drive import DriveSpec, synthesize_drive
 
     repo = Path(root) if root is not None else Path(__file__).resolve().parents[2]
