@@ -27,7 +27,8 @@ lint: setup-test
 format: setup-test
 	.venv/bin/ruff format pipeline tests
 
-bench: setup
+bench: .venv/bin/python
+	$(PIP) install -q -c requirements.lock -e '.[bench]'
 	$(PY) -m pipeline bench
 
 clean:

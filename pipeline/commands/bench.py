@@ -41,6 +41,17 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("CASE", "", f"one of {', '.join(CASES)}", ", ".join(unknown))
     if args.repeats < 1:
         raise InputError("--repeats", "", "a positive integer", str(args.repeats))
+    if "kalman" in names:
+        import importlib.util
+
+        if importlib.util.find_spec("filterpy") is None:
+            raise InputError(
+                "bench kalman",
+                "",
+                "filterpy installed (the baseline)",
+                "no filterpy",
+                "pip install -c requirements.lock -e '.[bench]'",
+            )
     paths = Paths.at(args.root)
     progress = None if args.json else print
     payload = run_benchmarks(

@@ -26,6 +26,7 @@ from pipeline.config import ReportSettings
 from pipeline.report import figures
 from pipeline.report.html import EMPTY, Page, anchor, esc, table_html, to_display_units
 from pipeline.report.provenance import Provenance, provenance_html, provenance_line
+from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.sections import section_inclusion
 
 #: Below this peak correlation the profile alignment is reported as not found.
@@ -211,11 +212,11 @@ def warnings_rollup(
             f"S{int(r.section_id)} ({r.exclusion_reason})" for r in excluded.itertuples()
         )
         out.append((f"{len(excluded)} section(s) excluded: {listed}.", "#excluded-sections"))
-    align = tables.alignment.iloc[0] if len(tables.alignment) else None
-    if align is not None:
-        nodes = tables.alignment["used"].sum() if "used" in tables.alignment else 0
-        weak = np.isfinite(align["peak_correlation"]) and align["peak_correlation"] < WEAK_ALIGNMENT
-        if weak and not nodes:
+    if len(tables.alignment):
+        distance_map = DistanceMap.from_table(tables.alignment)
+        peak = distance_map.peak_correlation
+        weak = np.isfinite(peak) and peak < WEAK_ALIGNMENT
+        if weak and not distance_map.has_nodes:
             out.append(("Profile alignment not found: simulated loads not matched.", "#road"))
     quality = tables.quality
     for action, verb in (("dropped", "dropped (refused samples)"), ("flagged", "flagged")):
@@ -392,32 +393,33 @@ def add_alignment(page: Page, add, alignment: pd.DataFrame) -> None:
 
     ``add(name, figure, alt[, data])`` places a figure (as in :func:`build_drive_report`).
     """
-    align = alignment.iloc[0]
-    nodes = alignment[alignment["used"]] if "used" in alignment else []
+    distance_map = DistanceMap.from_table(alignment)
+    _, node_offsets = distance_map.nodes
     page.paragraph(
-        f"Profile alignment: {align['method']}; offset {align['offset_m']:.3f} m"
+        f"Profile alignment: {distance_map.method}; offset {distance_map.offset_m:.3f} m"
         + (
-            f", peak correlation {align['peak_correlation']:.3f}"
-            if np.isfinite(align["peak_correlation"])
+            f", peak correlation {distance_map.peak_correlation:.3f}"
+            if np.isfinite(distance_map.peak_correlation)
             else ""
         )
         + (
-            f"; the car was placed on the profile by a distance map through {len(nodes)} of "
-            f"{len(alignment)} windows, offsets {nodes['window_offset_m'].min():.3f} to "
-            f"{nodes['window_offset_m'].max():.3f} m"
-            if len(nodes)
+            f"; the car was placed on the profile by a distance map through "
+            f"{node_offsets.size} of {distance_map.used.size} windows, offsets "
+            f"{node_offsets.min():.3f} to {node_offsets.max():.3f} m"
+            if distance_map.has_nodes
             else ""
         )
         + "."
     )
-    weak = np.isfinite(align["peak_correlation"]) and align["peak_correlation"] < WEAK_ALIGNMENT
-    if weak and not len(nodes):
+    peak = distance_map.peak_correlation
+    weak = np.isfinite(peak) and peak < WEAK_ALIGNMENT
+    if weak and not distance_map.has_nodes:
         page.paragraph(
             f"Warning: the alignment's peak correlation is below {WEAK_ALIGNMENT:g}; the "
             "profile may not be the road driven, or the drive's distance scale is wrong (a "
             "speed unit?). The simulated loads are not matched to the measured ones."
         )
-    if len(nodes):
+    if distance_map.has_nodes:
         add(
             "alignment.png",
             figures.alignment_figure(alignment),

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 
 from pipeline import schema
 from pipeline.report.decimate import envelope
+from pipeline.segmentation.distance_map import DistanceMap
 
 WHEEL_COLOURS = {"FL": "#1f77b4", "FR": "#ff7f0e", "RL": "#2ca02c", "RR": "#d62728"}
 TRACK_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
@@ -395,15 +396,14 @@ def alignment_figure(alignment: pd.DataFrame) -> Figure:
     """
     figure, axes = new_figure(10, 3, rows=1)
     ax = axes[0]
-    used = alignment["used"].to_numpy(dtype=bool)
-    node_km = alignment["node_distance_m"].to_numpy() * 1e-3
-    offset_m = alignment["window_offset_m"].to_numpy()
+    distance_map = DistanceMap.from_table(alignment)
+    used = distance_map.used
+    node_km = distance_map.node_distance_m * 1e-3
+    offset_m = distance_map.window_offset_m
     ax.plot(node_km[used], offset_m[used], "o-", ms=3, lw=1, label="window offset (map node)")
     if (~used).any():
         ax.plot(node_km[~used], offset_m[~used], "x", color="0.5", label="window not used")
-    ax.axhline(
-        float(alignment["offset_m"].iloc[0]), color="k", lw=0.8, ls="--", label="global offset"
-    )
+    ax.axhline(distance_map.offset_m, color="k", lw=0.8, ls="--", label="global offset")
     ax.set_xlabel("drive distance [km]")
     ax.set_ylabel("profile offset [m]")
     ax.set_title("Profile distance - drive distance, per window")
