@@ -10,6 +10,8 @@ stages:
       - raw/vehicles
       - pipeline/__init__.py
       - pipeline/errors.py
+      - pipeline/ingestion/__init__.py
+      - pipeline/ingestion/preprocess.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
       - pipeline/io/erd.py
@@ -18,7 +20,6 @@ stages:
       - pipeline/io/tables.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
-      - pipeline/preprocess.py
       - pipeline/quality.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
@@ -72,6 +73,7 @@ stages:
       - pipeline/calibration/select.py
       - pipeline/calibration/session.py
       - pipeline/calibration/settings.py
+      - pipeline/calibration/wheel_loads.py
       - pipeline/errors.py
       - pipeline/io/atomic.py
       - pipeline/io/calibration.py
@@ -88,7 +90,6 @@ stages:
       - pipeline/stages/loads.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
-      - pipeline/wheel_loads.py
     params:
       - drives
       - ingest.max_static_load_error
@@ -104,6 +105,7 @@ stages:
       - processed/loads
       - processed/signals
       - pipeline/__init__.py
+      - pipeline/calibration/wheel_loads.py
       - pipeline/errors.py
       - pipeline/io/atomic.py
       - pipeline/io/parquet.py
@@ -121,7 +123,6 @@ stages:
       - pipeline/smoothing/spikes.py
       - pipeline/stages/__init__.py
       - pipeline/stages/smooth.py
-      - pipeline/wheel_loads.py
     params:
       - drives
       - smoothing
@@ -188,6 +189,7 @@ stages:
       - raw/vehicles
       - pipeline/__init__.py
       - pipeline/analysis/matched.py
+      - pipeline/calibration/wheel_loads.py
       - pipeline/errors.py
       - pipeline/identification/__init__.py
       - pipeline/identification/core.py
@@ -218,7 +220,6 @@ stages:
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
       - pipeline/vehicle/tyre.py
-      - pipeline/wheel_loads.py
     params:
       - drives
       - identification
@@ -446,6 +447,7 @@ stages:
       - pipeline/report/provenance.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/report.py
@@ -480,6 +482,8 @@ stages:
       - pipeline/report/html.py
       - pipeline/report/provenance.py
       - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/fleet.py
     params:

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline import preprocess
 from pipeline.errors import InputError
+from pipeline.ingestion import preprocess
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import check_id
 

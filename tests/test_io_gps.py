@@ -17,8 +17,8 @@ import pandas as pd
 import yaml
 
 from pipeline.config import IngestSettings
+from pipeline.ingestion.preprocess import gps_speed, local_enu_m
 from pipeline.paths import Paths
-from pipeline.preprocess import gps_speed, local_enu_m
 from pipeline.stages.ingest import ingest_drive
 
 ROOT = Path(__file__).resolve().parents[1]

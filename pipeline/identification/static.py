@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.calibration.wheel_loads import standstill_mask
 from pipeline.errors import InputError
 from pipeline.schema import GRAVITY_MPS2, WHEELS
-from pipeline.wheel_loads import standstill_mask
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,11 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
+from pipeline.calibration.wheel_loads import standstill_mask
 from pipeline.config import SmoothingSettings
 from pipeline.quality import QualityRow, measured_row, quality_row
 from pipeline.smoothing.channel import ChannelResult, ChannelSettings, smooth_channel
 from pipeline.smoothing.spikes import constant_run_mask, missing_mask
-from pipeline.wheel_loads import standstill_mask
 
 STAGE = "smooth"
 #: Noise estimates further apart than this factor get a warning row.

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pipeline import preprocess, schema
+from pipeline import schema
 from pipeline.config import IngestSettings, PipelineConfig
 from pipeline.errors import InputError
+from pipeline.ingestion import preprocess
 from pipeline.io.drive import SPEED_UNITS, TIME_UNITS, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.parquet import write_table

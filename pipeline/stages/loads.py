@@ -3,7 +3,7 @@
 Per wheel: the gauge's calibration valid on the drive date is inverted (classical calibration
 estimator, uncertainty propagated from the fit; the mean branch for a gauge with hysteresis),
 then the linear zero drift between the first and last standstill is removed
-(:mod:`pipeline.wheel_loads`). The sum of the four static loads is checked against the
+(:mod:`pipeline.calibration.wheel_loads`). The sum of the four static loads is checked against the
 vehicle's weight and the difference goes into the quality table.
 
 A gauge with hysteresis may stand on either branch at the final stop, so up to half the branch
@@ -18,6 +18,7 @@ import pandas as pd
 from pipeline import schema
 from pipeline.calibration.inverse import voltage_to_load
 from pipeline.calibration.select import select_fit
+from pipeline.calibration.wheel_loads import remove_linear_drift, standstill_mask
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
@@ -26,7 +27,6 @@ from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
-from pipeline.wheel_loads import remove_linear_drift, standstill_mask
 
 STAGE = "loads"
 
