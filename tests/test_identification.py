@@ -364,12 +364,17 @@ def test_flat_road_leaves_a_parameter_undetermined():
     assert not set(missing) & set(result.correlation_names)
 
 
-def test_no_training_section_is_a_user_error():
-    from pipeline.errors import InputError
-
+def test_no_training_section_leaves_every_dynamic_parameter_at_its_file_value():
+    """A drive without sections of the training classes (a short imported drive, another speed
+    plan) still gets its statics; the dynamic parameters say why they were not estimated."""
     _, data = _synthetic("B", 7, speeds=(40.0,), length=200.0)
-    with pytest.raises(InputError, match="train_speeds_kmh"):
-        identify(data, NOMINAL, IdentificationSettings(train_speeds_kmh=(120.0,)))
+    result = identify(data, NOMINAL, IdentificationSettings(train_speeds_kmh=(120.0,)))
+    dynamic = [e for n, e in result.estimates.items() if n in DYNAMIC_NAMES]
+    assert dynamic and all(not e.identifiable and e.sd is None for e in dynamic)
+    assert all("train_speeds_kmh" in e.reason for e in dynamic)
+    assert all(
+        e.value == get_value(NOMINAL, n) for n, e in result.estimates.items() if n in DYNAMIC_NAMES
+    )
 
 
 def test_estimates_are_dataclass_complete(synthetic_b):

@@ -238,23 +238,23 @@ def _section_rows(sections: pd.DataFrame, ids) -> dict[int, np.ndarray]:
     return out
 
 
-def _pick_sections(sections: pd.DataFrame, speeds, source: str) -> tuple[list[int], list[int]]:
+def _pick_sections(sections: pd.DataFrame, speeds) -> tuple[list[int], list[int], str]:
+    """Training and held-out section ids, and why there is no training section ("" if any)."""
     nominal = sections["nominal_speed_kmh"].to_numpy(dtype=float)
     ids = sections["section_id"].to_numpy(dtype=int)
-    wanted = np.array([any(abs(v - s) < 1e-6 for s in speeds) for v in nominal])
+    wanted = np.array([any(abs(v - s) < 1e-6 for s in speeds) for v in nominal], dtype=bool)
     train = [int(i) for i in ids[wanted]]
     held = [
         int(i) for i, v, w in zip(ids, nominal, wanted, strict=True) if np.isfinite(v) and not w
     ]
+    why = ""
     if not train:
         found = sorted({float(v) for v in nominal if np.isfinite(v)})
-        raise InputError(
-            source,
-            "key identification.train_speeds_kmh",
-            "speed classes that the drive has sections of",
-            f"{list(speeds)}; the drive's classes are {found}",
+        why = (
+            f"no section of the training speed classes {list(speeds)} km/h "
+            f"(identification.train_speeds_kmh); the drive's classes are {found}"
         )
-    return train, held
+    return train, held, why
 
 
 def _spectra(data, vehicle, tyre_model, rows_by_section, band) -> list[freq.SectionSpectra]:
@@ -448,13 +448,16 @@ def identify(
         raise InputError(
             "smoothed loads", "static load", "loads that carry the unsprung masses", str(error)
         ) from None
-    train, held = _pick_sections(data.sections, settings.train_speeds_kmh, source)
+    train, held, no_training = _pick_sections(data.sections, settings.train_speeds_kmh)
     rows = _section_rows(data.sections, set(train))
     notes: list[str] = []
     dt = float(np.median(np.diff(data.time_s)))
     train_s = dt * sum(len(r) for r in rows.values())
     if train_s < settings.min_train_s:
-        return _statics_only(data, vehicle, static, reference, train, held, settings, train_s)
+        reason = no_training or (
+            f"training sections hold {train_s:.1f} s < min_train_s {settings.min_train_s:g} s"
+        )
+        return _statics_only(data, vehicle, static, reference, train, held, settings, reason)
 
     # 2. contact model by likelihood, all dynamic parameters free
     reasons: dict[str, str] = {}
@@ -616,9 +619,8 @@ def identify(
     )
 
 
-def _statics_only(data, vehicle, static, reference, train, held, settings, train_s):
+def _statics_only(data, vehicle, static, reference, train, held, settings, reason):
     """Too little driving to fit: every dynamic parameter not identifiable, at its file value."""
-    reason = f"training sections hold {train_s:.1f} s < min_train_s {settings.min_train_s:g} s"
     estimates = {
         name: Estimate(
             value=get_value(vehicle, name),
