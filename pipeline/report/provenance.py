@@ -40,6 +40,10 @@ class Provenance:
     inputs_source: str = ""
 
 
+#: What the pipeline and DVC write: left out of the dirty flag.
+OUTPUT_PATHSPECS = (":(exclude)dvc.lock", ":(exclude)processed", ":(exclude)reports")
+
+
 def _git(root: Path, *args: str) -> str | None:
     try:
         done = subprocess.run(
@@ -78,7 +82,13 @@ def collect(root: Path, params: Path, manifests: list[Path]) -> Provenance:
     """Provenance of a page made in checkout ``root`` from ``params`` and the outputs whose
     manifests are ``manifests`` (their recorded ``inputs`` and ``outputs`` hashes)."""
     commit = _git(root, "rev-parse", "HEAD")
-    status = _git(root, "status", "--porcelain", "--untracked-files=no") if commit else None
+    # dirty: code, params or raw inputs differ from the commit; what DVC writes (dvc.lock, the
+    # outputs) is not provenance, and a first run rewriting it must not change a page's bytes
+    status = (
+        _git(root, "status", "--porcelain", "--untracked-files=no", "--", ".", *OUTPUT_PATHSPECS)
+        if commit
+        else None
+    )
     inputs: dict[str, str] = {}
     found = []
     for path in manifests:
