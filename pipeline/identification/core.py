@@ -39,7 +39,7 @@ from pipeline.identification.model import (
 from pipeline.identification.settings import IdentificationSettings
 from pipeline.identification.static import StaticLoads, flat_road_loads, static_loads
 from pipeline.schema import WHEELS
-from pipeline.vehicle.parameters import VehicleParameters
+from pipeline.vehicle.parameters import AXLE_KEYS, AXLES, BODY_KEYS, VehicleParameters
 from pipeline.vehicle.tyre import MODELS as TYRE_MODELS
 from pipeline.vehicle.tyre import TyreParameters, static_deflection_m, wheel_inputs
 
@@ -592,15 +592,7 @@ def identify(
                 reason=reasons.get(name, "fixed"),
             )
     estimates.update(_static_estimates(vehicle, identified, static, space, cov))
-    for name in _file_only_names(vehicle):
-        if name not in estimates:
-            estimates[name] = Estimate(
-                value=get_value(vehicle, name),
-                sd=None,
-                identifiable=False,
-                nominal=get_value(vehicle, name),
-                reason="not carried by wheel loads (geometry)",
-            )
+    _add_file_values(estimates, vehicle)
 
     validation = validate(data, vehicle, identified, tyre_model, held, static)
     return Identification(
@@ -635,15 +627,7 @@ def _statics_only(data, vehicle, static, reference, train, held, settings, reaso
         reference, StaticAxleLoads(static.front_axle_N, static.rear_axle_N), (), {}
     )
     estimates.update(_static_estimates(vehicle, reference, static, space, np.zeros((0, 0))))
-    for name in _file_only_names(vehicle):
-        if name not in estimates:
-            estimates[name] = Estimate(
-                value=get_value(vehicle, name),
-                sd=None,
-                identifiable=False,
-                nominal=get_value(vehicle, name),
-                reason="not carried by wheel loads (geometry)",
-            )
+    _add_file_values(estimates, vehicle)
     tyre_model = settings.tyre_models[0]
     return Identification(
         vehicle=reference,
@@ -678,22 +662,18 @@ def time_records(data, vehicle, tyre_model, rows_by_section, band, burn_in_s: fl
     return out
 
 
-def _file_only_names(vehicle: VehicleParameters) -> list[str]:
-    names = ["sprung_mass_kg", "roll_inertia_kg_m2", "pitch_inertia_kg_m2"]
-    names += ["cg_to_front_axle_m", "cg_to_rear_axle_m"]
-    for axle in ("front", "rear"):
-        for key in (
-            "half_track_m",
-            "unsprung_mass_kg",
-            "suspension_stiffness_N_per_m",
-            "suspension_damping_Ns_per_m",
-            "tyre_stiffness_N_per_m",
-            "tyre_damping_Ns_per_m",
-            "tyre_radius_m",
-            "tyre_width_m",
-        ):
-            names.append(f"axles.{axle}.{key}")
-    return names
+def _add_file_values(estimates: dict[str, Estimate], vehicle: VehicleParameters) -> None:
+    """Every numeric key of the vehicle file not estimated: its file value, not identifiable."""
+    names = [*BODY_KEYS, *(f"axles.{axle}.{key}" for axle in AXLES for key in AXLE_KEYS)]
+    for name in names:
+        if name not in estimates:
+            estimates[name] = Estimate(
+                value=get_value(vehicle, name),
+                sd=None,
+                identifiable=False,
+                nominal=get_value(vehicle, name),
+                reason="not carried by wheel loads (geometry)",
+            )
 
 
 def _static_estimates(vehicle, identified, static: StaticLoads, space, cov) -> dict:

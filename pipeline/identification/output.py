@@ -24,7 +24,7 @@ import numpy as np
 
 from pipeline.identification.core import Estimate, Identification
 from pipeline.schema import WHEELS
-from pipeline.vehicle.parameters import AXLES
+from pipeline.vehicle.parameters import AXLE_KEYS, AXLES, BODY_KEYS
 
 
 def _leaf(e: Estimate) -> dict[str, Any]:
@@ -105,28 +105,10 @@ def to_vehicle_mapping(result: Identification, drive_id: str) -> dict[str, Any]:
         "vehicle_id": f"{v.vehicle_id}-identified-{drive_id}",
         "description": f"{v.vehicle_id} identified from drive {drive_id}",
     }
-    for key in (
-        "sprung_mass_kg",
-        "roll_inertia_kg_m2",
-        "pitch_inertia_kg_m2",
-        "cg_to_front_axle_m",
-        "cg_to_rear_axle_m",
-    ):
+    for key in BODY_KEYS:
         out[key] = float(getattr(v, key))
     out["axles"] = {}
     for axle in AXLES:
         a = v.axle(axle)
-        out["axles"][axle] = {
-            key: float(getattr(a, key))
-            for key in (
-                "half_track_m",
-                "unsprung_mass_kg",
-                "suspension_stiffness_N_per_m",
-                "suspension_damping_Ns_per_m",
-                "tyre_stiffness_N_per_m",
-                "tyre_damping_Ns_per_m",
-                "tyre_radius_m",
-                "tyre_width_m",
-            )
-        }
+        out["axles"][axle] = {key: float(getattr(a, key)) for key in AXLE_KEYS}
     return out

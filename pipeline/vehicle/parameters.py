@@ -239,6 +239,11 @@ class VehicleParameters:
         return replace(self, front=new_axles["front"], rear=new_axles["rear"], **changes)
 
 
+#: The numeric keys of a vehicle file, in the file's order: top level, and per axle.
+BODY_KEYS: tuple[str, ...] = tuple(f.name for f in fields(VehicleParameters) if f.type == "float")
+AXLE_KEYS: tuple[str, ...] = tuple(f.name for f in fields(AxleParameters))
+
+
 def _reject_unknown(data: Mapping, allowed: set[str], source: str, prefix: str) -> None:
     for key in data:
         if key not in allowed:
