@@ -105,6 +105,29 @@ def test_general_engine_equals_filterpy_with_gaps(name: str):
     assert np.argmax(np.sqrt(ours.smoothed_load_variance_N2[1400:1700])) in range(100, 160)
 
 
+def test_transient_steps_shared_between_runs_change_nothing():
+    # the spike passes share the covariance steps of the transients (one trie per model, R and
+    # prior); a run with other samples missing must equal a fresh run bit for bit
+    model = resonant_model(PARAMS, DT_S)
+    z = _simulate(model, 4000, seed=8)
+    z[[900, 2000, 2001, 3000]] = np.nan
+    x0, p0 = stationary_prior(model, float(z[0]), 100.0)
+    cache: dict = {}
+    first = kalman_general(z, model, R_N2, x0, p0, transient_cache=cache)
+    assert first.n_transient > 3 * 300  # the start and three gaps
+    z[[1700, 3000, 3001, 3600]] = np.nan
+    shared = kalman_general(z, model, R_N2, x0, p0, transient_cache=cache)
+    fresh = kalman_general(z, model, R_N2, x0, p0)
+    np.testing.assert_array_equal(shared.smoothed_mean, fresh.smoothed_mean)
+    np.testing.assert_array_equal(shared.smoothed_load_variance_N2, fresh.smoothed_load_variance_N2)
+    assert shared.log_likelihood == fresh.log_likelihood
+    # another prior is not served from the cache
+    other = kalman_general(z, model, R_N2, x0, 4.0 * p0, transient_cache=cache)
+    np.testing.assert_array_equal(
+        other.smoothed_mean, kalman_general(z, model, R_N2, x0, 4.0 * p0).smoothed_mean
+    )
+
+
 def test_leave_one_out_residual_equals_deleting_the_sample():
     model = resonant_model(PARAMS, DT_S)
     z = _simulate(model, 3000, seed=5)

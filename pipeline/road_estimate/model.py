@@ -42,6 +42,7 @@ import scipy.linalg
 import scipy.signal
 
 from pipeline.road.psd import ISO8608_N0_CYCLES_PER_M
+from pipeline.statespace import van_loan
 from pipeline.vehicle.full_car import full_car_model
 from pipeline.vehicle.parameters import VehicleParameters
 
@@ -145,19 +146,6 @@ def augmented_model(
     return AugmentedModel(
         phi, qd, h, float(measurement_variance_N2), ac, g, q, sample_interval_s, speed_mps, prior
     )
-
-
-def van_loan(a: np.ndarray, qc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``Phi = expm(A dt)`` and ``Q = int_0^dt e^{A s} Qc e^{A' s} ds`` (Van Loan, 1978)."""
-    n = a.shape[0]
-    block = np.zeros((2 * n, 2 * n))
-    block[:n, :n] = -a
-    block[:n, n:] = qc
-    block[n:, n:] = a.T
-    e = scipy.linalg.expm(block * dt)
-    phi = e[n:, n:].T
-    q = phi @ e[:n, n:]
-    return phi, 0.5 * (q + q.T)
 
 
 @dataclass(frozen=True)

@@ -36,11 +36,10 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import minimize, minimize_scalar
 from scipy.signal import welch
 
 from pipeline.errors import InputError
-from pipeline.smoothing.estimate import estimate_process_noise
 from pipeline.smoothing.general import (
     GeneralOutput,
     kalman_general,
@@ -56,6 +55,7 @@ from pipeline.smoothing.resonant import (
     stationary_prior,
 )
 from pipeline.smoothing.spikes import MAD_TO_SD, residual_spike_mask
+from pipeline.smoothing.whittle import periodograms, whittle_objective
 
 CANDIDATES: tuple[str, ...] = ("local_level", "local_linear_trend", "resonant")
 #: Observed samples left out of every model's log-likelihood (the largest state dimension).
@@ -179,15 +179,19 @@ def fit_resonant(
     sample_interval_s: float,
     r: float,
     level_start: float | None = None,
+    warm_start: ResonantParameters | None = None,
 ) -> tuple[ResonantParameters, float]:
-    """ML parameters of the resonant model on gap-free stretches (R fixed); (params, loglik).
+    """Parameters of the resonant model on gap-free stretches (R fixed); (params, loglik).
 
-    The log-likelihood is the sum over the stretches, each under the steady prior.
+    The parameters maximise the Whittle likelihood of the stretches' differences
+    (:mod:`pipeline.smoothing.whittle`; L-BFGS-B on their logarithms); the log-likelihood
+    returned is the exact one, the sum over the stretches, each under the steady prior.
 
     Bounds: body 0.4-4 Hz, wheel-hop 4 Hz to min(30 Hz, 0.4 fs), damping ratios 0.02-1.5,
     oscillator sd and level noise over eight decades around the data's own scale. Started from
     the PSD peaks; with ``level_start`` (the local level's q) also from a level-dominated
-    point (the local level is nearly nested in this model), the better optimum is kept.
+    point (the local level is nearly nested in this model), and with ``warm_start`` (another
+    wheel's optimum) from there; the best optimum is kept.
     """
     dt = sample_interval_s
     z = np.concatenate(pieces)
@@ -211,40 +215,64 @@ def fit_resonant(
     )
     lower = np.array([level_q * 1e-6, 0.4, 0.02, total * 1e-4, 4.0, 0.02, total * 1e-4])
     upper = np.array([level_q * 1e4, 4.0, 1.5, total * 10.0, hop_high, 1.5, total * 10.0])
-    x_start = np.log(np.clip(start.as_vector(), lower * 1.0001, upper / 1.0001))
-    n_used = max(sum(piece.size - LIKELIHOOD_SKIP for piece in pieces), 1)
-
-    def objective(theta: np.ndarray) -> float:
-        params = ResonantParameters.from_vector(np.exp(theta))
-        try:
-            model = resonant_model(params, dt)
-            value = steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
-        except (np.linalg.LinAlgError, ValueError):
-            return 1e3
-        # per sample, so that the optimiser's tolerances do not depend on the record length
-        return -value / n_used if np.isfinite(value) else 1e3
-
-    starts = [x_start]
+    candidates = [start.as_vector()]
     if level_start is not None and level_start > 0:
         alternative = start.as_vector()
         alternative[0] = level_start
         alternative[[3, 6]] = 0.05 * total
         lower[0] = min(lower[0], 1e-3 * level_start)
         upper[0] = max(upper[0], 1e3 * level_start)
-        starts.append(np.log(np.clip(alternative, lower * 1.0001, upper / 1.0001)))
+        candidates.append(alternative)
+    if warm_start is not None:
+        candidates.append(warm_start.as_vector())
+    data = periodograms(pieces)
+
+    def objective(theta: np.ndarray) -> float:
+        params = ResonantParameters.from_vector(np.exp(theta))
+        value = whittle_objective(params, dt, r, data)
+        return value if np.isfinite(value) else 1e3
+
     best = None
-    for theta in starts:
+    bounds = list(zip(np.log(lower), np.log(upper), strict=True))
+    for vector in candidates:
+        theta = np.log(np.clip(vector, lower * 1.0001, upper / 1.0001))
         found = minimize(
             objective,
             theta,
             method="L-BFGS-B",
-            bounds=list(zip(np.log(lower), np.log(upper), strict=True)),
-            options={"maxiter": 100, "ftol": 1e-9},
+            bounds=bounds,
+            options={"maxiter": 200, "ftol": 1e-10},
         )
         if best is None or found.fun < best.fun:
             best = found
     params = ResonantParameters.from_vector(np.exp(best.x))
-    return params, -float(best.fun) * n_used
+    model = resonant_model(params, dt)
+    return params, steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+
+
+def fit_random_walk(
+    pieces: list[np.ndarray], name: str, sample_interval_s: float, r: float
+) -> tuple[float, float]:
+    """ML process noise of the local level or trend on the stretches (R fixed); (q, loglik).
+
+    Bounded Brent search on ``log q`` over 25 decades below a moment scale
+    (which bounds q from above) of the exact steady-prior likelihood of the stretches, the
+    score used for the model choice.
+    """
+    dt = sample_interval_s
+    order = 1 if name == "local_level" else 2
+    differences = np.concatenate([np.diff(piece, n=order) for piece in pieces])
+    variance = max(float(np.var(differences)) if differences.size > 1 else 1.0, 1e-12)
+    # var(diff z) / dt resp. 1.5 var(diff^2 z) / dt^3: more than the differences can carry
+    scale = variance / dt if order == 1 else 1.5 * variance / dt**3
+    low, high = np.log(scale) - 25.0 * np.log(10.0), np.log(scale) + np.log(10.0)
+
+    def negative(log_q: float) -> float:
+        model = random_walk_model(name, dt, float(np.exp(log_q)))
+        return -steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+
+    found = minimize_scalar(negative, bounds=(low, high), method="bounded", options={"xatol": 1e-4})
+    return float(np.exp(found.x)), -float(found.fun)
 
 
 def fit_pieces(
@@ -282,6 +310,7 @@ def fit_candidates(
     r: float,
     parts: list[slice],
     names: tuple[str, ...],
+    warm_start: ResonantParameters | None = None,
 ) -> list[FittedModel]:
     """Fit every model in ``names`` on ``z[parts]`` and score it there (AIC, BIC).
 
@@ -290,26 +319,22 @@ def fit_candidates(
     drive, and one likelihood of 120 s costs one ``lfilter`` instead of a pass over the record.
     """
     pieces = [z[part] for part in parts]
-    masked = np.full(z.size, np.nan)
-    for part in parts:
-        masked[part] = z[part]
     fits = []
     level_q = None
     for name in names:
         if name == "resonant":
-            params, _ = fit_resonant(pieces, sample_interval_s, r, level_start=level_q)
+            params, loglik = fit_resonant(
+                pieces, sample_interval_s, r, level_start=level_q, warm_start=warm_start
+            )
             model = resonant_model(params, sample_interval_s)
             parameters = {key: float(getattr(params, key)) for key in PARAMETER_NAMES}
         else:
-            estimate = estimate_process_noise(
-                masked, sample_interval_s, model=name, measurement_variance=r
-            )
-            model = random_walk_model(name, sample_interval_s, estimate.process_noise)
+            q, loglik = fit_random_walk(pieces, name, sample_interval_s, r)
+            model = random_walk_model(name, sample_interval_s, q)
             if name == "local_level":
-                level_q = estimate.process_noise
+                level_q = q
             unit = "N2_per_s" if name == "local_level" else "N2_per_s3"
-            parameters = {f"process_noise_{unit}": estimate.process_noise}
-        loglik = steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+            parameters = {f"process_noise_{unit}": q}
         n_used = sum(piece.size - LIKELIHOOD_SKIP for piece in pieces)
         k = model.n_parameters
         aic = 2.0 * k - 2.0 * loglik
@@ -340,8 +365,9 @@ def detect_spikes(
     first = float(z[np.isfinite(z)][0])
     x0, p0 = stationary_prior(model, first, prior_sd)
     index, size, score = [], [], []
+    cache: dict = {}
     for _ in range(_MAX_SPIKE_PASSES):
-        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP)
+        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
         residual, variance = out.leave_one_out(work)
         aux = np.abs(residual) / np.sqrt(variance)
         aux = aux / local_scale(aux, scale_window)
@@ -358,7 +384,7 @@ def detect_spikes(
             score.append(float(aux[k]))
             work[k] = np.nan
     else:
-        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP)
+        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
     order = np.argsort(index)
     return (
         out,
@@ -395,6 +421,7 @@ def smooth_channel(
     standstill: np.ndarray,
     missing: np.ndarray,
     settings: ChannelSettings,
+    warm_start: ResonantParameters | None = None,
 ) -> ChannelResult:
     """Smooth one wheel-load channel (module docstring).
 
@@ -408,6 +435,9 @@ def smooth_channel(
     missing : numpy.ndarray of bool, shape (n,)
         Samples already known to be bad (empty, frozen), treated as missing.
     settings : ChannelSettings
+    warm_start : ResonantParameters, optional
+        An extra start of the resonant model's fit (another wheel's optimum, which shares
+        the car and the road).
 
     Raises
     ------
@@ -450,7 +480,7 @@ def smooth_channel(
     r = noise.used_sd_N**2
     names = CANDIDATES if settings.model == "auto" else (settings.model,)
     parts = fit_pieces(screened, ~np.asarray(standstill, dtype=bool), dt, settings.fit_max_s)
-    fits = fit_candidates(screened, dt, r, parts, names)
+    fits = fit_candidates(screened, dt, r, parts, names, warm_start=warm_start)
     fits.sort(key=lambda fit: getattr(fit, settings.criterion))
     best = fits[0]
     scale_window = max(window, round(LOCAL_SCALE_S / dt))
@@ -485,3 +515,11 @@ def smooth_channel(
         prescreened=prescreen,
         output=out,
     )
+
+
+def resonant_parameters(result: ChannelResult) -> ResonantParameters | None:
+    """The resonant model's fitted parameters in ``result`` (chosen or not), None if unfitted."""
+    for fit in result.fits:
+        if fit.name == "resonant":
+            return ResonantParameters(**fit.parameters)
+    return None

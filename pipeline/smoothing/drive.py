@@ -18,7 +18,12 @@ from pipeline import schema
 from pipeline.calibration.wheel_loads import standstill_mask
 from pipeline.config import SmoothingSettings
 from pipeline.quality import QualityRow, measured_row, quality_row
-from pipeline.smoothing.channel import ChannelResult, ChannelSettings, smooth_channel
+from pipeline.smoothing.channel import (
+    ChannelResult,
+    ChannelSettings,
+    resonant_parameters,
+    smooth_channel,
+)
 from pipeline.smoothing.spikes import constant_run_mask, missing_mask
 
 STAGE = "smooth"
@@ -75,13 +80,17 @@ def smooth_loads(
     }
     rows: list[QualityRow] = []
     results: dict[str, ChannelResult] = {}
+    warm = None  # the previous wheel's resonant fit, an extra start for the next one
     for wheel in schema.WHEELS:
         column = schema.load(wheel)
         load = loads[column].to_numpy(dtype=float)
         missing = missing_mask(load)
         # a frozen channel repeats its last value; a moving car's load never does for 50 ms
         frozen = constant_run_mask(load, min_run=window) & ~missing & ~standstill
-        result = smooth_channel(load, interval, standstill, missing | frozen, channel)
+        result = smooth_channel(
+            load, interval, standstill, missing | frozen, channel, warm_start=warm
+        )
+        warm = resonant_parameters(result) or warm
         results[wheel] = result
         frame[column] = result.smoothed_N
         frame[schema.load_sd(wheel)] = result.smoothed_sd_N

@@ -263,6 +263,74 @@ class _Modes:
         return out
 
 
+class _Transients:
+    """The plain recursion's covariance steps, computed once per missing-sample pattern.
+
+    The covariances of the transient after a gap depend only on where the samples are missing
+    since the last steady run (whose covariance is exactly ``P``), not on the data: every
+    isolated missing sample of a record (a spike, a dropout) repeats the same steps. The steps
+    form a trie: node 0 is the initial prior, node 1 the steady prior ``P``; the child of a
+    node for ``observed`` holds that sample's prior and posterior covariance, its gain, the
+    next prior and whether that has converged. The RTS gains of the backward pass are kept
+    per node the same way.
+    """
+
+    def __init__(self, model, r, initial_covariance, p_ss, limit):
+        self.model = model
+        self.f, self.h, self.q, self.r = (
+            model.transition,
+            model.observation,
+            model.process_covariance,
+            r,
+        )
+        self.identity = np.eye(self.f.shape[0])
+        self.p_ss, self.limit = p_ss, limit
+        self.prior = [initial_covariance, p_ss]
+        self.children: list[dict[bool, int]] = [{}, {}]
+        # per node reached: (posterior covariance, gain or None, next converged)
+        self.step: list[tuple | None] = [None, None]
+        self.rts: dict[tuple[int, bool], np.ndarray] = {}
+
+    def serves(self, model, r, initial_covariance) -> bool:
+        """True if built for this very model, R and initial covariance."""
+        return (
+            self.model is model
+            and self.r == r
+            and np.array_equal(self.prior[0], initial_covariance)
+        )
+
+    def advance(self, node: int, observed: bool) -> int:
+        child = self.children[node].get(observed)
+        if child is not None:
+            return child
+        f, h, p = self.f, self.h, self.prior[node]
+        gain = None
+        post = p
+        if observed:
+            ph = p @ h
+            gain = ph / (h @ ph + self.r)
+            a = self.identity - np.outer(gain, h)
+            post = a @ p @ a.T + self.r * np.outer(gain, gain)
+        following = f @ post @ f.T + self.q
+        converged = bool(np.all(np.abs(following - self.p_ss) <= self.limit))
+        child = len(self.prior)
+        self.prior.append(following)
+        self.children.append({})
+        self.step.append((post, gain, converged, float(h @ p @ h), float(h @ post @ h)))
+        self.children[node][observed] = child
+        return child
+
+    def rts_gain(self, child: int, next_transient: bool) -> np.ndarray:
+        """RTS gain ``P[k|k] F' P[k+1|k]^-1`` of the sample that led to ``child``."""
+        key = (child, next_transient)
+        gain = self.rts.get(key)
+        if gain is None:
+            following = self.prior[child] if next_transient else self.p_ss
+            gain = self.step[child][0] @ self.f.T @ np.linalg.inv(following)
+            self.rts[key] = gain
+        return gain
+
+
 def kalman_general(
     load_N: np.ndarray,
     model: LinearModel,
@@ -274,6 +342,7 @@ def kalman_general(
     skip: int = 5,
     tolerance: float = DEFAULT_TOLERANCE,
     steady_covariance: np.ndarray | None = None,
+    transient_cache: dict | None = None,
 ) -> GeneralOutput:
     """Kalman filter and RTS smoother of one channel (module docstring).
 
@@ -296,6 +365,10 @@ def kalman_general(
         Relative distance to the fixed point below which a covariance counts as converged.
     steady_covariance : numpy.ndarray, shape (d, d), optional
         The Riccati fixed point if already known (:func:`riccati_fixed_point`).
+    transient_cache : dict, optional
+        Keeps the covariance steps of the transients (:class:`_Transients`) for the next call
+        with the same model object, R and initial covariance (e.g. the spike passes of one
+        channel, which differ only in the samples set missing).
 
     Returns
     -------
@@ -303,12 +376,7 @@ def kalman_general(
     """
     z = np.asarray(load_N, dtype=float)
     n, d = z.size, model.state_dimension
-    f, h, q, r = (
-        model.transition,
-        model.observation,
-        model.process_covariance,
-        float(measurement_variance_N2),
-    )
+    f, h, r = model.transition, model.observation, float(measurement_variance_N2)
     identity = np.eye(d)
     p_ss = riccati_fixed_point(model, r) if steady_covariance is None else steady_covariance
     k_ss = p_ss @ h / (h @ p_ss @ h + r)
@@ -332,9 +400,16 @@ def kalman_general(
     pred_var = np.empty(n)
     filt_var = np.empty(n)
     steady = np.zeros(n, dtype=bool)
-    store: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    p0 = np.asarray(initial_covariance, dtype=float)
+    transients = None if transient_cache is None else transient_cache.get("transients")
+    if transients is None or not transients.serves(model, r, p0):
+        transients = _Transients(model, r, p0, p_ss, limit)
+        if transient_cache is not None:
+            transient_cache["transients"] = transients
+    # transient sample -> (trie node before it, node after it)
+    store: dict[int, tuple[int, int]] = {}
     x = np.asarray(initial_mean, dtype=float).copy()
-    p = np.asarray(initial_covariance, dtype=float).copy()
+    node = 0
     in_steady = False
     k = 0
     while k < n:
@@ -353,26 +428,20 @@ def kalman_general(
             pred_var[k:e] = h @ p_ss @ h
             filt_var[k:e] = h @ pf_ss @ h
             steady[k:e] = True
-            p = p_ss
+            node = 1
             k = e
             if k < n:  # a missing sample follows
                 in_steady = True
             continue
-        pp = p
+        child = transients.advance(node, bool(observed[k]))
+        _, gain, in_steady, pred_var[k], filt_var[k] = transients.step[child]
         pred_load[k] = h @ x
-        pred_var[k] = h @ p @ h
-        if observed[k]:
-            ph = p @ h
-            gain = ph / (h @ ph + r)
+        if gain is not None:
             x = x + gain * (z[k] - h @ x)
-            a = identity - np.outer(gain, h)
-            p = a @ p @ a.T + r * np.outer(gain, gain)
-        store[k] = (pp, p)
+        store[k] = (node, child)
         xf[k] = x
-        filt_var[k] = h @ p @ h
         x = f @ x
-        p = f @ p @ f.T + q
-        in_steady = bool(np.all(np.abs(p - p_ss) <= limit))
+        node = child
         k += 1
 
     used = np.flatnonzero(observed)[skip:]
@@ -381,7 +450,9 @@ def kalman_general(
     loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
 
     if smooth and n > 1:
-        xs, smooth_var = _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity)
+        xs, smooth_var = _backward(
+            z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity
+        )
     else:
         xs, smooth_var = xf.copy(), filt_var.copy()
     return GeneralOutput(
@@ -400,7 +471,7 @@ def kalman_general(
     )
 
 
-def _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity):
+def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity):
     """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,)."""
     f, h = model.transition, model.observation
     n = z.size
@@ -426,7 +497,7 @@ def _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity):
     xs = np.empty_like(xf)
     var = np.empty(n)
     xs[n - 1] = xf[n - 1]
-    ps = store[n - 1][1] if (n - 1) in store else pf_ss
+    ps = transients.step[store[n - 1][1]][0] if (n - 1) in store else pf_ss
     var[n - 1] = h @ ps @ h
     k = n - 2
     while k >= 0:
@@ -447,9 +518,11 @@ def _backward(z, model, xf, steady, store, p_ss, pf_ss, tolerance, identity):
             ps = ps_ss + diff
             k = a - 1
             continue
-        pf_k = store[k][1]
-        pp_next = store[k + 1][0] if (k + 1) in store else p_ss
-        g = pf_k @ f.T @ np.linalg.inv(pp_next)
+        child = store[k][1]
+        next_transient = (k + 1) in store
+        pp_next = transients.prior[child] if next_transient else p_ss
+        pf_k = transients.step[child][0]
+        g = transients.rts_gain(child, next_transient)
         xs[k] = xf[k] + g @ (xs[k + 1] - f @ xf[k])
         ps = pf_k + g @ (ps - pp_next) @ g.T
         var[k] = h @ ps @ h

@@ -11,7 +11,8 @@ with independent white noises. The level follows the slow changes (static load, 
 on braking, drift); the two damped resonances are the sprung-mass (body, ~1-2 Hz) and the
 unsprung-mass (wheel-hop, ~10-15 Hz) responses to the road. Each oscillator is parametrised by
 its stationary standard deviation ``sigma`` (N) instead of ``q = 4 zeta omega^3 sigma^2``.
-``F`` and ``Q`` are the exact discretisation (Van Loan's matrix exponential).
+``F`` and ``Q`` are the exact discretisation (Van Loan's matrix exponential,
+:func:`pipeline.statespace.van_loan`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from pipeline.errors import InputError
+from pipeline.statespace import van_loan
 
 #: Parameter names of :class:`ResonantParameters`, in vector order (for the optimiser).
 PARAMETER_NAMES: tuple[str, ...] = (
@@ -93,27 +95,17 @@ def _oscillator(frequency_Hz: float, damping: float) -> np.ndarray:
     return np.array([[0.0, 1.0], [-(omega**2), -2.0 * damping * omega]])
 
 
-def discretise(a: np.ndarray, noise: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact F = e^{A dt} and Q = int_0^dt e^{A s} W e^{A' s} ds (Van Loan, 1978).
+def oscillator(
+    frequency_Hz: float, damping: float, sd_N: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation (F, Q), each shape (2, 2), of one damped resonance.
 
-    Parameters
-    ----------
-    a : numpy.ndarray, shape (d, d)
-        Continuous system matrix A.
-    noise : numpy.ndarray, shape (d, d)
-        Spectral density W = B q B' of the continuous white noise.
-    dt : float
-        Sample interval, s.
+    The white-noise density is ``4 zeta omega^3 sd^2`` so that the stationary sd is ``sd_N``.
     """
-    d = a.shape[0]
-    block = np.zeros((2 * d, 2 * d))
-    block[:d, :d] = -a
-    block[:d, d:] = noise
-    block[d:, d:] = a.T
-    e = scipy.linalg.expm(block * dt)
-    f = e[d:, d:].T
-    q = f @ e[:d, d:]
-    return f, 0.5 * (q + q.T)
+    omega = 2.0 * np.pi * frequency_Hz
+    noise = np.zeros((2, 2))
+    noise[1, 1] = 4.0 * damping * omega**3 * sd_N**2
+    return van_loan(_oscillator(frequency_Hz, damping), noise, dt)
 
 
 def resonant_model(parameters: ResonantParameters, sample_interval_s: float) -> LinearModel:
@@ -136,22 +128,21 @@ def resonant_model(parameters: ResonantParameters, sample_interval_s: float) -> 
             f"below the Nyquist frequency {nyquist:g} Hz",
             f"{max(p.body_frequency_Hz, p.hop_frequency_Hz):g} Hz",
         )
-    a = np.zeros((5, 5))
-    a[1:3, 1:3] = _oscillator(p.body_frequency_Hz, p.body_damping_ratio)
-    a[3:5, 3:5] = _oscillator(p.hop_frequency_Hz, p.hop_damping_ratio)
-    w = np.zeros((5, 5))
-    w[0, 0] = p.level_noise_N2_per_s
-    for index, (f_hz, zeta, sd) in zip(
-        (2, 4),
+    # the level and the two oscillators are independent: F and Q are block diagonal, and each
+    # block is the exact discretisation of its own continuous model (Van Loan)
+    f = np.zeros((5, 5))
+    q = np.zeros((5, 5))
+    f[0, 0] = 1.0
+    q[0, 0] = p.level_noise_N2_per_s * sample_interval_s
+    for block, (f_hz, zeta, sd) in zip(
+        (slice(1, 3), slice(3, 5)),
         (
             (p.body_frequency_Hz, p.body_damping_ratio, p.body_sd_N),
             (p.hop_frequency_Hz, p.hop_damping_ratio, p.hop_sd_N),
         ),
         strict=True,
     ):
-        omega = 2.0 * np.pi * f_hz
-        w[index, index] = 4.0 * zeta * omega**3 * sd**2
-    f, q = discretise(a, w, sample_interval_s)
+        f[block, block], q[block, block] = oscillator(f_hz, zeta, sd, sample_interval_s)
     h = np.array([1.0, 1.0, 0.0, 1.0, 0.0])
     return LinearModel("resonant", sample_interval_s, f, h, q, len(PARAMETER_NAMES))
 
