@@ -56,6 +56,40 @@ def test_moving_noise_is_the_psd_floor_above_the_load_band():
     assert both.source == "moving" and np.isnan(both.standstill_sd_N)
 
 
+def _drive_with_stop(noise_sd: float, content_sd: float, seed: int = 6):
+    """60 s moving (loads below 25 Hz, plus white content of ``content_sd`` while moving, e.g.
+    road texture or aliasing) then a 20 s stop, white noise ``noise_sd`` throughout."""
+    rng = np.random.default_rng(seed)
+    n_move, n_stop = 12_000, 4_000
+    sos = signal.butter(6, 25.0, fs=1 / DT_S, output="sos")
+    moving = 4000.0 + signal.sosfilt(sos, rng.normal(0.0, 300.0, n_move))
+    moving += rng.normal(0.0, content_sd, n_move)
+    load = np.concatenate([moving, np.full(n_stop, 3950.0)]) + rng.normal(0.0, noise_sd, 16_000)
+    standstill = np.arange(16_000) >= n_move
+    return load, standstill
+
+
+@pytest.mark.parametrize("content_sd", [0.0, 6.0])
+def test_noise_estimates_with_known_noise_and_the_disagreement_warning(content_sd):
+    from pipeline.smoothing.drive import noise_warning
+
+    load, standstill = _drive_with_stop(2.5, content_sd)
+    noise = estimate_noise(load, standstill, DT_S)
+    # the standstill estimate is the noise whatever the moving signal carries
+    assert noise.standstill_sd_N == pytest.approx(2.5, rel=0.05)
+    assert noise.used_sd_N == noise.standstill_sd_N
+    # the moving floor is noise plus whatever content reaches the band near Nyquist
+    expected_moving = np.hypot(2.5, content_sd)
+    assert noise.moving_sd_N == pytest.approx(expected_moving, rel=0.08)
+    warning = noise_warning(noise, "FL_load_N", load.size)
+    if content_sd == 0.0:
+        assert warning is None
+    else:
+        assert noise.ratio > 2.0 and warning is not None
+        assert warning.value == pytest.approx(noise.ratio)
+        assert "content up to Nyquist" in warning.detail and "standstill estimate" in warning.detail
+
+
 def _resonant_signal(n: int, seed: int):
     model = resonant_model(ResonantParameters(2e3, 1.3, 0.3, 100.0, 12.0, 0.3, 150.0), DT_S)
     rng = np.random.default_rng(seed)

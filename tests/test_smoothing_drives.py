@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_smoothing_generator import WHEELS, drive_metrics, make_drive
+from test_smoothing_generator import WHEELS, drive_metrics, make_drive, wiener_noise_removed
 
 from pipeline.config import SmoothingSettings
 from pipeline.quality import quality_frame
@@ -36,11 +36,20 @@ FAMILY = {
 }
 QUICK = {"noisy-10mV", "2mV-0.1V"}
 _CACHE: dict[str, tuple] = {}
+_DRIVES: dict[str, object] = {}
+#: Noise levels of the issue's family, V.
+NOISE_LEVELS_V = (0.0005, 0.001, 0.002, 0.005, 0.01)
+
+
+def _drive(name: str):
+    if name not in _DRIVES:
+        _DRIVES[name] = make_drive(**FAMILY[name])
+    return _DRIVES[name]
 
 
 def _run(name: str):
     if name not in _CACHE:
-        drive = make_drive(**FAMILY[name])
+        drive = _drive(name)
         smoothed, rows, results = smooth_loads(drive.loads, drive.speed_mps, SmoothingSettings())
         _CACHE[name] = (
             drive,
@@ -118,3 +127,29 @@ def test_model_choice_and_parameters_in_the_quality_table(name):
         # 0.48-1.4 Hz); the wheel hop is not
         hop = params.loc["model parameter hop_frequency_Hz", "value"]
         assert 8.0 < hop < 25.0
+
+
+# slow alone (five drives made, ~13 s of CPU); after the other tests here the drives are cached
+@pytest.mark.slow
+def test_the_issues_40_percent_is_above_the_wiener_bound():
+    """The optimal smoother that knows the true load and noise spectra (non-causal Wiener,
+    :func:`wiener_noise_removed`) removes less than 40 % of the noise RMS while moving on
+    every drive of the family, at every noise level of the issue (0.5-10 mV) and on every
+    wheel: "at least 40 % removed" is not reachable by any smoother on these drives."""
+    bound = {}
+    for name in FAMILY:
+        drive = _drive(name)
+        moving = drive.speed_mps > 1.0
+        slope_N_per_V = drive.noise_sd_N / drive.noise_V
+        for noise_V in NOISE_LEVELS_V:
+            bound[name, noise_V] = [
+                wiener_noise_removed(drive.truth_N[:, k], noise_V * slope_N_per_V[k], moving)
+                for k in range(len(WHEELS))
+            ]
+    values = np.array(list(bound.values()))
+    assert np.all(values > 0.0)
+    assert values.max() < 0.40, max(bound.items(), key=lambda item: max(item[1]))
+    # more noise, more to remove: the bound grows with the noise on every drive and wheel
+    for name in FAMILY:
+        curve = np.array([bound[name, noise_V] for noise_V in NOISE_LEVELS_V])
+        assert np.all(np.diff(curve, axis=0) > 0.0), (name, curve)

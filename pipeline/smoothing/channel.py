@@ -61,6 +61,8 @@ CANDIDATES: tuple[str, ...] = ("local_level", "local_linear_trend", "resonant")
 #: Observed samples left out of every model's log-likelihood (the largest state dimension).
 LIKELIHOOD_SKIP = 5
 _MAX_SPIKE_PASSES = 10
+#: Lowest level noise of the resonant fit, relative to the data's own scale.
+LEVEL_FLOOR = 1e-6
 #: Window of the auxiliary residual's local spread, s.
 LOCAL_SCALE_S = 1.0
 
@@ -184,8 +186,9 @@ def fit_resonant(
     """Parameters of the resonant model on gap-free stretches (R fixed); (params, loglik).
 
     The parameters maximise the Whittle likelihood of the stretches' differences
-    (:mod:`pipeline.smoothing.whittle`; L-BFGS-B on their logarithms); the log-likelihood
-    returned is the exact one, the sum over the stretches, each under the steady prior.
+    (:mod:`pipeline.smoothing.whittle`; L-BFGS-B on their logarithms), then the level noise
+    alone the exact likelihood (bounded Brent search); the log-likelihood returned is the
+    exact one, the sum over the stretches, each under the steady prior.
 
     Bounds: body 0.4-4 Hz, wheel-hop 4 Hz to min(30 Hz, 0.4 fs), damping ratios 0.02-1.5,
     oscillator sd and level noise over eight decades around the data's own scale. Started from
@@ -213,14 +216,14 @@ def fit_resonant(
         hop_damping_ratio=0.3,
         hop_sd_N=0.5 * total,
     )
-    lower = np.array([level_q * 1e-6, 0.4, 0.02, total * 1e-4, 4.0, 0.02, total * 1e-4])
+    lower = np.array([level_q * LEVEL_FLOOR, 0.4, 0.02, total * 1e-4, 4.0, 0.02, total * 1e-4])
     upper = np.array([level_q * 1e4, 4.0, 1.5, total * 10.0, hop_high, 1.5, total * 10.0])
     candidates = [start.as_vector()]
     if level_start is not None and level_start > 0:
         alternative = start.as_vector()
         alternative[0] = level_start
         alternative[[3, 6]] = 0.05 * total
-        lower[0] = min(lower[0], 1e-3 * level_start)
+        lower[0] = min(lower[0], LEVEL_FLOOR * 1e3 * level_start)
         upper[0] = max(upper[0], 1e3 * level_start)
         candidates.append(alternative)
     if warm_start is not None:
@@ -245,9 +248,23 @@ def fit_resonant(
         )
         if best is None or found.fun < best.fun:
             best = found
-    params = ResonantParameters.from_vector(np.exp(best.x))
-    model = resonant_model(params, dt)
-    return params, steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+    # the Whittle likelihood leaves out frequency 0 and sees the level's random walk only in
+    # the stretches' few lowest frequencies: its level noise is refined on the exact likelihood
+    vector = np.exp(best.x)
+
+    def exact(log_q: float) -> float:
+        vector[0] = np.exp(log_q)
+        model = resonant_model(ResonantParameters.from_vector(vector), dt)
+        return -steady_log_likelihood_pieces(pieces, model, r, skip=LIKELIHOOD_SKIP)
+
+    found = minimize_scalar(
+        exact,
+        bounds=(np.log(lower[0]), np.log(upper[0])),
+        method="bounded",
+        options={"xatol": 1e-3},
+    )
+    vector[0] = np.exp(found.x)
+    return ResonantParameters.from_vector(vector), -float(found.fun)
 
 
 def fit_random_walk(

@@ -24,6 +24,7 @@ from pipeline.smoothing.channel import (
     resonant_parameters,
     smooth_channel,
 )
+from pipeline.smoothing.noise import NoiseEstimate
 from pipeline.smoothing.spikes import constant_run_mask, missing_mask
 
 STAGE = "smooth"
@@ -116,6 +117,45 @@ def smooth_loads(
     return pd.DataFrame(frame, columns=list(loads.columns)), rows, results
 
 
+def noise_warning(noise: NoiseEstimate, column: str, n: int) -> QualityRow | None:
+    """The ``warning: noise estimates disagree`` row, or None within :data:`NOISE_DISAGREEMENT`.
+
+    The text says which estimate is the larger and what that means. A moving floor above the
+    standstill estimate is content of the signal up to Nyquist, not noise: on the sample
+    drives (synthetic, truth known) the standstill estimate is within 6 % of the gauges' true
+    noise while the moving floor is 4-17x larger, because the true load itself has a floor of
+    22-63 N there (the 1 kHz simulation decimated to 200 Hz without an anti-alias filter,
+    road texture) and the calibrated load adds 9-29 N of gauge-side content (hysteresis
+    switching with the load direction). The warning is then correct: this is not noise a
+    smoother could remove.
+    """
+    if not (np.isfinite(noise.ratio) and noise.ratio > NOISE_DISAGREEMENT):
+        return None
+    if noise.moving_sd_N > noise.standstill_sd_N:
+        meaning = (
+            "the moving signal carries load or gauge content up to Nyquist (wheel-hop "
+            "harmonics, road texture, aliasing, hysteresis switching), which no smoother can "
+            "tell from noise"
+        )
+    else:
+        meaning = (
+            "the standstill samples carry more than white noise (vibration at rest, steps, "
+            "settling beyond the settle time) or the moving signal is low-pass filtered"
+        )
+    return QualityRow(
+        STAGE,
+        "warning: noise estimates disagree",
+        column,
+        "flagged",
+        n,
+        n,
+        float(noise.ratio),
+        f"standstill {noise.standstill_sd_N:.3g} N vs moving {noise.moving_sd_N:.3g} N "
+        f"(factor {noise.ratio:.2f} > {NOISE_DISAGREEMENT:g}): {meaning}; the "
+        f"{noise.source} estimate is used",
+    )
+
+
 def channel_rows(
     result: ChannelResult, column: str, time_s: np.ndarray, settings: ChannelSettings
 ) -> list[QualityRow]:
@@ -148,21 +188,9 @@ def channel_rows(
             f"N; the {noise.source} estimate, used as R",
         ),
     ]
-    if np.isfinite(noise.ratio) and noise.ratio > NOISE_DISAGREEMENT:
-        rows.append(
-            QualityRow(
-                STAGE,
-                "warning: noise estimates disagree",
-                column,
-                "flagged",
-                n,
-                n,
-                float(noise.ratio),
-                f"standstill {noise.standstill_sd_N:.3g} N vs moving {noise.moving_sd_N:.3g} N "
-                f"(factor {noise.ratio:.2f} > {NOISE_DISAGREEMENT:g}); the {noise.source} "
-                "estimate is used; the moving one may contain load content near Nyquist",
-            )
-        )
+    warning = noise_warning(noise, column, n)
+    if warning is not None:
+        rows.append(warning)
     criterion = settings.criterion
     for fit in result.fits:
         rows.append(
