@@ -12,6 +12,8 @@ wheel-hop model (five states, :mod:`pipeline.smoothing.resonant`) through the ge
 engine (:func:`pipeline.smoothing.general.kalman_general`) on a 200 Hz channel with gaps, as
 cost per sample (us/sample, filter + smoother + likelihood), against filterpy with the same
 F/H/Q/R on the first ``reference_samples`` samples (the same data).
+
+The third part times the smooth stage's model fit of one channel (:func:`run_fit`).
 """
 
 from __future__ import annotations
@@ -87,6 +89,32 @@ def run_resonant(repeats: int = 3, quick: bool = False) -> dict:
     }
 
 
+def run_fit(repeats: int = 3, quick: bool = False) -> dict:
+    """Cost of fitting the three candidate models of one channel (the smooth stage's fit).
+
+    The stage fits on ``fit_max_s`` (120 s) of moving stretches in eight pieces; here eight
+    15 s pieces (quick: 4 s) of the resonant channel at 200 Hz, R known. The resonant model is
+    fitted on the Whittle likelihood (:mod:`pipeline.smoothing.whittle`) and scored on the
+    exact one; the wheel-hop frequency found is reported against the 12 Hz simulated.
+    """
+    from pipeline.smoothing.channel import CANDIDATES, fit_candidates
+
+    dt, r = 0.005, 9.0
+    piece = round((4.0 if quick else 15.0) / dt)
+    z = _resonant_channel(8 * (piece + 100), dt, seed=4)
+    z[np.isnan(z)] = 4000.0  # the pieces are gap-free
+    parts = [slice(i * (piece + 100), i * (piece + 100) + piece) for i in range(8)]
+    fit_s, fits = median_time(lambda: fit_candidates(z, dt, r, parts, CANDIDATES), repeats)
+    resonant = next(fit for fit in fits if fit.name == "resonant")
+    return {
+        "fit_n_samples": 8 * piece,
+        "fit_s": fit_s,
+        "fit_chosen_by_bic": min(fits, key=lambda fit: fit.bic).name,
+        "fit_hop_frequency_Hz": resonant.parameters["hop_frequency_Hz"],
+        "fit_simulated_hop_frequency_Hz": 12.0,
+    }
+
+
 def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time ours and filterpy side by side (median of repeats); see the module docstring."""
     n = 5_000 if quick else 200_000
@@ -131,6 +159,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
         "relative_diff": max_abs_diff / signal_range,
         "target_relative_diff": TARGET_RELATIVE_DIFF,
         **run_resonant(repeats=repeats, quick=quick),
+        **run_fit(repeats=repeats, quick=quick),
     }
 
 

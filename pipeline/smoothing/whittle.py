@@ -15,9 +15,10 @@ the model (:mod:`pipeline.smoothing.resonant`) ``y`` is stationary with spectrum
 
 where ``s(w) = h (I - F e^(-i w))^-1 Q (I - F' e^(i w))^-1 h'`` is the exact spectrum of a
 discretised oscillator (``F``, ``Q`` from :func:`pipeline.smoothing.resonant.oscillator``),
-``w`` in rad/sample and the periodogram ``I(w_j) = |sum_k y_k e^(-i w_j k)|^2 / m`` (so that
-white noise of variance s^2 has ``S = s^2``). The fit's optimum is then scored with the exact
-likelihood (model choice) and the exact filter/smoother runs once.
+``w`` in rad/sample and the periodogram ``I(w_j) = |sum_k t_k y_k e^(-i w_j k)|^2 / sum t_k^2``
+with a taper ``t`` (white noise of variance s^2 has ``S = s^2``; Dahlhaus 1988). The fit's
+optimum is then scored with the exact likelihood (model choice) and the exact
+filter/smoother runs once.
 """
 
 from __future__ import annotations
@@ -25,8 +26,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal.windows import tukey
 
 from pipeline.smoothing.resonant import ResonantParameters, oscillator
+
+#: Fraction of each stretch in the cosine tapers of its Tukey window.
+TAPER = 0.2
 
 
 @dataclass(frozen=True)
@@ -54,7 +59,10 @@ class Periodograms:
 def periodograms(pieces: list[np.ndarray]) -> Periodograms:
     """Periodograms of the first differences of gap-free stretches (module docstring).
 
-    Frequency 0 (the differences' mean: the level's net change) and pi are left out.
+    Frequency 0 (the differences' mean: the level's net change) and pi are left out. Each
+    stretch is tapered (Tukey window, :data:`TAPER`, normalised by the sum of its squares):
+    untapered, the wheel-hop peak's leakage doubles the periodogram below 0.6 Hz, where the
+    level and the body resonance are fitted (tested).
     """
     omegas, values = [], []
     for piece in pieces:
@@ -63,9 +71,10 @@ def periodograms(pieces: list[np.ndarray]) -> Periodograms:
         if m < 4:
             continue
         j = np.arange(1, (m - 1) // 2 + 1)
-        spectrum = np.fft.rfft(y)[j]
+        taper = tukey(m, TAPER)
+        spectrum = np.fft.rfft(y * taper)[j]
         omegas.append(2.0 * np.pi * j / m)
-        values.append((spectrum.real**2 + spectrum.imag**2) / m)
+        values.append((spectrum.real**2 + spectrum.imag**2) / np.dot(taper, taper))
     if not omegas:
         return Periodograms(np.zeros(0), np.zeros(0))
     return Periodograms(np.concatenate(omegas), np.concatenate(values))
