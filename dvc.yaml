@@ -114,15 +114,15 @@ stages:
       - pipeline/schema.py
       - pipeline/smoothing/channel.py
       - pipeline/smoothing/drive.py
-      - pipeline/smoothing/estimate.py
-      - pipeline/smoothing/fast.py
       - pipeline/smoothing/general.py
       - pipeline/smoothing/models.py
       - pipeline/smoothing/noise.py
       - pipeline/smoothing/resonant.py
       - pipeline/smoothing/spikes.py
+      - pipeline/smoothing/whittle.py
       - pipeline/stages/__init__.py
       - pipeline/stages/smooth.py
+      - pipeline/statespace.py
     params:
       - drives
       - smoothing
@@ -287,6 +287,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/road_estimate.py
+      - pipeline/statespace.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
