@@ -311,6 +311,7 @@ stages:
       - processed/profile
       - processed/sections
       - processed/alignment
+      - processed/identification
       - raw/drives
       - raw/vehicles
       - pipeline/__init__.py
@@ -362,6 +363,7 @@ stages:
       - processed/roughness
       - processed/profile
       - processed/alignment
+      - processed/identification
       - processed/quality/loads
       - raw/drives
       - raw/vehicles
@@ -410,6 +412,7 @@ stages:
       - processed/roughness_intervals
       - processed/simulated
       - processed/comparison
+      - processed/identification
       - processed/calibration
       - processed/quality/ingest
       - processed/quality/loads
@@ -445,6 +448,7 @@ stages:
       - pipeline/report/figures.py
       - pipeline/report/html.py
       - pipeline/report/provenance.py
+      - pipeline/report/vehicle.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py
@@ -452,7 +456,10 @@ stages:
       - pipeline/stages/__init__.py
       - pipeline/stages/report.py
       - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/integrate.py
+      - pipeline/vehicle/modal.py
       - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
     params:
       - drives
       - comparison

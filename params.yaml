@@ -85,6 +85,7 @@ simulation:
   models: [quarter_car, full_car]
   tyre_models: [point, line_static, line_chord, cam]   # also: line_arc, band
   texture_rms_m: 0.0005            # assumed macro-texture for the tyre-dispersion table (m)
+  vehicles: [nominal, identified]  # cars simulated: the vehicle file, the identify stage's car
 
 comparison:
   sn_slope: 4.0                    # S-N exponent m of the Miner damage (4: road-stress law)

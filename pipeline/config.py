@@ -135,6 +135,9 @@ class SimulationSettings:
     tyre_models: tuple[str, ...] = ("point", "line_static", "line_chord", "cam")
     #: Assumed macro-texture for the tyre-dispersion table, m.
     texture_rms_m: float = 0.0005
+    #: Cars simulated: ``nominal`` (the vehicle file) and ``identified`` (the identify
+    #: stage's car, where it exists).
+    vehicles: tuple[str, ...] = ("nominal", "identified")
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,24 @@ MODEL = "model"
 TYRE_MODEL = "tyre_model"
 
 
-def combination_filter(model: str, tyre_model: str) -> list[tuple[str, str, str]]:
-    """The ``read_table`` filter of one (vehicle model, tyre model) of ``simulated``."""
-    return [(MODEL, "=", model), (TYRE_MODEL, "=", tyre_model)]
+#: Which car a simulated row is of: the drive's vehicle file, or the car identified from the
+#: drive (``processed/identification/<drive>.yaml``).
+VEHICLE = "vehicle"
+NOMINAL_VEHICLE = "nominal"
+IDENTIFIED_VEHICLE = "identified"
+VEHICLES: tuple[str, ...] = (NOMINAL_VEHICLE, IDENTIFIED_VEHICLE)
+
+
+def combination_filter(
+    model: str, tyre_model: str, vehicle: str | None = None
+) -> list[tuple[str, str, str]]:
+    """The ``read_table`` filter of one (vehicle model, tyre model) of ``simulated``, and of
+    one ``vehicle`` (nominal, identified) when given."""
+    out = [(MODEL, "=", model), (TYRE_MODEL, "=", tyre_model)]
+    return [*out, (VEHICLE, "=", vehicle)] if vehicle is not None else out
+
+
+def headline_vehicle(available) -> str:
+    """The car a drive's answer is given against: the identified one when it was simulated,
+    else the nominal one (``available``: the vehicle labels present)."""
+    return IDENTIFIED_VEHICLE if IDENTIFIED_VEHICLE in set(available) else NOMINAL_VEHICLE

@@ -29,6 +29,7 @@ def _part(rng, model: str, tyre_model: str, n: int) -> pd.DataFrame:
         "section_id": np.arange(n) // 1500,
         "model": model,
         "tyre_model": tyre_model,
+        "vehicle": "nominal",
     }
     for wheel in WHEELS:
         part[f"{wheel}_load_N"] = 3000.0 + rng.normal(0.0, 300.0, n)

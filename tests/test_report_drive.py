@@ -307,14 +307,25 @@ def test_an_identified_vehicle_gets_its_own_simulated_dlc_column():
     both = pd.concat([identified, nominal], ignore_index=True)
     summary = speed_class_summary(both, tables.roughness, "full_car", "point")
     columns = list(summary.columns)
-    assert columns.index("DLC simulated, nominal [-]") + 1 == columns.index(
-        "DLC simulated, identified [-]"
+    # the drive's answer (the identified car) first, the nominal one beside it
+    assert columns.index("DLC simulated, identified [-]") + 1 == columns.index(
+        "DLC simulated, nominal [-]"
+    )
+    assert columns.index("bias sim-meas, identified [%]") + 1 == columns.index(
+        "bias sim-meas, nominal [%]"
     )
     row = summary.iloc[0]
     assert row["DLC simulated, identified [-]"] == pytest.approx(
         0.5 * row["DLC simulated, nominal [-]"]
     )
-    # the rest of the summary is the nominal vehicle's, as without the column
     alone = speed_class_summary(nominal, tables.roughness, "full_car", "point")
     assert row["DLC measured [-]"] == pytest.approx(alone["DLC measured [-]"].iloc[0])
     assert row["peak simulated [kN]"] == pytest.approx(alone["peak simulated [kN]"].iloc[0])
+    # the peaks and lift-off are the identified car's
+    heavier = identified.assign(simulated_peak_N=identified["simulated_peak_N"] + 1000.0)
+    again = speed_class_summary(
+        pd.concat([heavier, nominal], ignore_index=True), tables.roughness, "full_car", "point"
+    )
+    assert again["peak simulated [kN]"].iloc[0] == pytest.approx(
+        alone["peak simulated [kN]"].iloc[0] + 1.0
+    )

@@ -22,6 +22,11 @@ of the same wheel would be divided by different numbers for the same car. Both a
 also given over one stated reference, the vehicle file's static wheel load
 (``vehicle_static_N``): ``{measured,simulated}_dlc_vehicle_static``.
 
+The simulation runs for two cars (``vehicle``: ``nominal``, the vehicle file; ``identified``,
+the car identified from the drive); each row names its car, and every selection of one
+(model, tyre model) also selects one car (:func:`vehicle_mask`; by default the identified
+one where it exists, the drive's answer, else the nominal one).
+
 Sections that are standstill, partial or not fully covered by the road profile
 (:func:`pipeline.segmentation.sections.section_inclusion`) keep their rows, marked
 ``included`` false with their ``exclusion_reason``, and carry no statistic (NaN): nothing
@@ -204,8 +209,10 @@ def comparison_table(
     simulated_static_N: Mapping[str, float] | None = None,
     durability: DurabilitySettings | None = None,
     inclusion: pd.DataFrame | None = None,
+    vehicle: str = schema.NOMINAL_VEHICLE,
+    reference_static_N: Mapping[str, float] | None = None,
 ) -> pd.DataFrame:
-    """One row per section x wheel x (model, tyre model).
+    """One row per section x wheel x (model, tyre model) of one car.
 
     Parameters
     ----------
@@ -227,6 +234,11 @@ def comparison_table(
     inclusion : DataFrame, optional
         :func:`pipeline.segmentation.sections.section_inclusion` of ``sections`` (default:
         computed from ``sections`` without a road-coverage check).
+    vehicle : str
+        The car simulated (``nominal``, ``identified``): the ``vehicle`` column.
+    reference_static_N : mapping wheel -> N, optional
+        The stated reference of ``*_dlc_vehicle_static`` (``vehicle_static_N``): the vehicle
+        file's static wheel loads, the same for every car (default ``simulated_static_N``).
 
     Returns
     -------
@@ -242,6 +254,9 @@ def comparison_table(
 
     measured_static_N = dict(measured_static_N or {})
     simulated_static_N = dict(simulated_static_N or {})
+    reference_static_N = dict(
+        simulated_static_N if reference_static_N is None else reference_static_N
+    )
     time = smoothed[schema.TIME].to_numpy()
     rate = 1.0 / float(np.median(np.diff(time)))
     iri = roughness.pivot_table(index="section_id", columns="track", values="iri_m_per_km")
@@ -251,11 +266,12 @@ def comparison_table(
         inclusion = section_inclusion(sections)
     flags = inclusion.set_index("section_id")
     rows = []
-    combinations = (
-        simulated.groupby(["model", "tyre_model"], sort=True)
-        if isinstance(simulated, pd.DataFrame)
-        else simulated
-    )
+    if isinstance(simulated, pd.DataFrame):
+        if schema.VEHICLE in simulated and simulated[schema.VEHICLE].nunique() > 1:
+            raise ValueError("comparison_table compares one car at a time (vehicle column)")
+        combinations = simulated.groupby(["model", "tyre_model"], sort=True)
+    else:
+        combinations = simulated
     for (model, tyre_model), sim in combinations:
         sim = sim.reset_index(drop=True)
         for section in sections.itertuples(index=False):
@@ -269,6 +285,7 @@ def comparison_table(
                     "wheel": wheel,
                     "model": model,
                     "tyre_model": tyre_model,
+                    schema.VEHICLE: vehicle,
                     "nominal_speed_kmh": float(section.nominal_speed_kmh),
                     "mean_speed_kmh": float(section.mean_speed_kmh),
                     "steady": bool(section.steady),
@@ -303,7 +320,7 @@ def comparison_table(
                     if row["measured_damage"] > 0
                     else np.nan
                 )
-                reference = simulated_static_N.get(wheel, np.nan)
+                reference = reference_static_N.get(wheel, np.nan)
                 row["vehicle_static_N"] = reference
                 for source in ("measured", "simulated"):
                     row[f"{source}_dlc_vehicle_static"] = (
@@ -323,6 +340,7 @@ IDENTIFIERS = (
     "wheel",
     "model",
     "tyre_model",
+    schema.VEHICLE,
     "nominal_speed_kmh",
     "mean_speed_kmh",
     "steady",
@@ -360,15 +378,44 @@ def included_mask(comparison: pd.DataFrame) -> pd.Series:
     return comparison["included"].astype(bool)
 
 
-def drive_metrics(comparison: pd.DataFrame, model: str, tyre_model: str) -> dict:
-    """DVC metrics of one drive: per speed class, the mean over wheels of the key figures."""
+def vehicle_mask(comparison: pd.DataFrame, vehicle: str | None = None) -> pd.Series:
+    """True for the rows of one car: ``vehicle``, or by default the drive's answer
+    (:func:`pipeline.schema.headline_vehicle`: identified where simulated, else nominal).
+    A table without a ``vehicle`` column is of one car: every row."""
+    if schema.VEHICLE not in comparison:
+        return pd.Series(True, index=comparison.index)
+    labels = comparison[schema.VEHICLE]
+    chosen = schema.headline_vehicle(labels.unique()) if vehicle is None else vehicle
+    return labels == chosen
+
+
+def chosen_vehicle(comparison: pd.DataFrame, vehicle: str | None = None) -> str:
+    """The car :func:`vehicle_mask` selects (``nominal`` for a table without the column)."""
+    if vehicle is not None:
+        return vehicle
+    if schema.VEHICLE not in comparison:
+        return schema.NOMINAL_VEHICLE
+    return schema.headline_vehicle(comparison[schema.VEHICLE].unique())
+
+
+def drive_metrics(
+    comparison: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
+) -> dict:
+    """DVC metrics of one drive and car (default the drive's answer, :func:`vehicle_mask`):
+    per speed class, the mean over wheels of the key figures."""
     chosen = comparison[
         (comparison["model"] == model)
         & (comparison["tyre_model"] == tyre_model)
+        & vehicle_mask(comparison, vehicle)
         & comparison["steady"].astype(bool)
         & included_mask(comparison)
     ]
-    out: dict = {"model": model, "tyre_model": tyre_model, "speed_classes": {}}
+    out: dict = {
+        "model": model,
+        "tyre_model": tyre_model,
+        "vehicle": chosen_vehicle(comparison, vehicle),
+        "speed_classes": {},
+    }
     for speed, group in chosen.groupby("nominal_speed_kmh", sort=True):
         out["speed_classes"][f"{speed:g}_kmh"] = {
             "dlc_measured": round(float(group["measured_dlc"].mean()), 6),

@@ -18,6 +18,8 @@ import pandas as pd
 import polars as pl
 import statsmodels.formula.api as smf
 
+from pipeline import schema
+
 COEFFICIENT_COLUMNS = ["term", "estimate", "std_error", "ci_low", "ci_high", "p_value"]
 
 
@@ -39,10 +41,22 @@ def scan_comparisons(
 
 def reference_rows(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pl.Expr:
     """Filter of the steady rows of one (model, tyre model) from included sections (tables
-    written before ``included`` existed count every row as included)."""
+    written before ``included`` existed count every row as included), and of one car per
+    drive: the drive's answer, the identified car where it was simulated, else the nominal
+    one (:func:`pipeline.schema.headline_vehicle`; a table without ``vehicle`` is nominal)."""
     keep = (pl.col("model") == model) & (pl.col("tyre_model") == tyre_model) & pl.col("steady")
-    if "included" in comparisons.collect_schema().names():
+    names = comparisons.collect_schema().names()
+    if "included" in names:
         keep = keep & pl.col("included").fill_null(True)
+    if schema.VEHICLE in names:
+        vehicle = pl.col(schema.VEHICLE).fill_null(schema.NOMINAL_VEHICLE)
+        identified = (vehicle == schema.IDENTIFIED_VEHICLE).any().over("drive_id")
+        headline = (
+            pl.when(identified)
+            .then(pl.lit(schema.IDENTIFIED_VEHICLE))
+            .otherwise(pl.lit(schema.NOMINAL_VEHICLE))
+        )
+        keep = keep & (vehicle == headline)
     return keep
 
 

@@ -292,7 +292,14 @@ def section_index(n_samples: int, sections: pd.DataFrame) -> np.ndarray:
 
 def simulated_columns() -> list[str]:
     """Columns of the ``simulated`` table, in order."""
-    columns = [schema.TIME, schema.DISTANCE, schema.SECTION_ID, schema.MODEL, schema.TYRE_MODEL]
+    columns = [
+        schema.TIME,
+        schema.DISTANCE,
+        schema.SECTION_ID,
+        schema.MODEL,
+        schema.TYRE_MODEL,
+        schema.VEHICLE,
+    ]
     columns += [schema.load(w) for w in schema.WHEELS]
     columns += [f"{w}_airborne" for w in schema.WHEELS]
     return columns
@@ -310,13 +317,15 @@ def simulate_combination(
     left: np.ndarray,
     right: np.ndarray,
     road_distance: np.ndarray | None = None,
+    vehicle_label: str = schema.NOMINAL_VEHICLE,
 ) -> list[QualityRow]:
     """Simulate one combination chunk by chunk into ``sink``; its quality rows.
 
     ``distance`` (drive distance, m) is written; the car is placed on the profile ``x``,
     ``left``, ``right`` (m) at ``road_distance`` (m, on the profile's axis; default
-    ``distance``). ``ids`` (n,) is each sample's section id. Memory: one chunk of
-    :func:`iter_matched`, not the drive.
+    ``distance``). ``ids`` (n,) is each sample's section id; ``vehicle_label`` fills the
+    ``vehicle`` column (nominal, identified). Memory: one chunk of :func:`iter_matched`, not
+    the drive.
     """
     airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
     outside = np.empty(time.size, dtype=bool)
@@ -329,16 +338,19 @@ def simulate_combination(
             schema.SECTION_ID: ids[rows],
             schema.MODEL: model,
             schema.TYRE_MODEL: tyre_model,
+            schema.VEHICLE: vehicle_label,
         }
         for k, wheel in enumerate(schema.WHEELS):
             part[schema.load(wheel)] = chunk.load_N[:, k]
             part[f"{wheel}_airborne"] = chunk.airborne[:, k]
         sink.write(pd.DataFrame(part, columns=simulated_columns()))
         airborne[rows], outside[rows] = chunk.airborne, chunk.outside_profile
+    # the nominal car's checks keep their names; the identified car's say which car
+    label = "" if vehicle_label == schema.NOMINAL_VEHICLE else f"{vehicle_label} "
     rows = [
         quality_row(
             STAGE,
-            f"airborne {model}/{tyre_model}",
+            f"airborne {label}{model}/{tyre_model}",
             schema.load(wheel),
             airborne[:, k],
             "flagged",
@@ -349,7 +361,7 @@ def simulate_combination(
     rows.append(
         quality_row(
             STAGE,
-            f"beyond profile {model}/{tyre_model}",
+            f"beyond profile {label}{model}/{tyre_model}",
             "profile",
             outside,
             "flagged",

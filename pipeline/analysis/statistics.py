@@ -28,6 +28,8 @@ from scipy import stats
 from statsmodels.stats.weightstats import DescrStatsW
 from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
+from pipeline.analysis.compare import vehicle_mask
+
 COEFFICIENT_COLUMNS = [
     "response",
     "term",
@@ -44,15 +46,20 @@ DLC_FORMULA = "measured_dlc ~ iri_m_per_km + speed_mps"
 PEAK_FORMULA = "measured_peak_N ~ iri_m_per_km + speed_mps + C(wheel)"
 
 
-def steady_rows(comparison: pd.DataFrame, model: str, tyre_model: str) -> pd.DataFrame:
-    """Steady section x wheel rows of one (model, tyre model) with ``speed_mps`` added; rows
-    of excluded sections (``included`` false: standstill, partial, not covered) never enter."""
+def steady_rows(
+    comparison: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
+) -> pd.DataFrame:
+    """Steady section x wheel rows of one (model, tyre model) and one car (``vehicle``; by
+    default the identified one where simulated, else the nominal one:
+    :func:`pipeline.analysis.compare.vehicle_mask`) with ``speed_mps`` added; rows of
+    excluded sections (``included`` false: standstill, partial, not covered) never enter."""
     included = (
         comparison["included"].astype(bool) if "included" in comparison else comparison["steady"]
     )
     rows = comparison[
         (comparison["model"] == model)
         & (comparison["tyre_model"] == tyre_model)
+        & vehicle_mask(comparison, vehicle)
         & comparison["steady"].astype(bool)
         & included.astype(bool)
     ]

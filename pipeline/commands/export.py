@@ -3,8 +3,10 @@
 One table per drive, one row per strain sample: ``time_s``, ``distance_m``, per wheel the
 calibrated load and its standard uncertainty (``{w}_load_N``, ``{w}_load_sd_N``, stage loads)
 and the Kalman-smoothed ones (``{w}_smoothed_load_N``, ``{w}_smoothed_load_sd_N``); with
-``--simulated MODEL/TYRE`` (repeatable) also the simulated loads of that model and tyre model
-(``{w}_<model>_<tyre>_load_N``, NaN where the simulation has no sample). Units are in the
+``--simulated MODEL/TYRE[/VEHICLE]`` (repeatable) also the simulated loads of that model and
+tyre model, of the nominal car or (``/identified``) the car identified from the drive
+(``{w}_<model>_<tyre>_load_N``, ``{w}_<model>_<tyre>_identified_load_N``; NaN where the
+simulation has no sample). Units are in the
 column names (CSV), in each field's ``unit`` metadata (Parquet) and in each channel's unit
 (MDF4, one channel group with the drive, vehicle, date and source files in its comment and
 source description). Written atomically to ``--output`` (default
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from pipeline import schema
 from pipeline.errors import InputError
@@ -46,8 +49,9 @@ def add_parser(subparsers) -> None:
         "--simulated",
         action="append",
         default=[],
-        metavar="MODEL/TYRE",
-        help="add the simulated loads of this model and tyre model, e.g. full_car/point",
+        metavar="MODEL/TYRE[/VEHICLE]",
+        help="add the simulated loads of this model and tyre model, e.g. full_car/point "
+        "(the nominal car) or full_car/point/identified (the identified car)",
     )
     parser.add_argument("--output", help="output file (default exports/<ID>_loads.<ext>)")
     parser.set_defaults(func=run)
@@ -85,20 +89,32 @@ def export_table(paths: Paths, drive_id: str, simulated: list[str]) -> pd.DataFr
         out[f"{wheel}_smoothed_load_sd_N"] = smoothed[schema.load_sd(wheel)].to_numpy()
     frame = pd.DataFrame(out)
     for item in simulated:
-        model, _, tyre = item.partition("/")
-        if not model or not tyre:
-            raise InputError("--simulated", "", "MODEL/TYRE, e.g. full_car/point", repr(item))
+        model, _, rest = item.partition("/")
+        tyre, _, vehicle = rest.partition("/")
+        if not model or not tyre or (vehicle and vehicle not in schema.VEHICLES):
+            raise InputError(
+                "--simulated",
+                "",
+                "MODEL/TYRE[/VEHICLE], e.g. full_car/point or full_car/point/identified",
+                repr(item),
+            )
         path = _require(paths.table("simulated", drive_id), "simulated loads", drive_id)
         columns = [schema.TIME, *(schema.load(w) for w in schema.WHEELS)]
+        has_vehicle = schema.VEHICLE in pq.read_schema(path).names
         sim = read_table(
-            path, columns=columns, filters=[("model", "=", model), ("tyre_model", "=", tyre)]
+            path,
+            columns=columns,
+            filters=schema.combination_filter(
+                model, tyre, (vehicle or schema.NOMINAL_VEHICLE) if has_vehicle else None
+            ),
         )
         if sim.empty:
             raise InputError(
                 str(path), "columns model, tyre_model", "a simulation of that model", repr(item)
             )
+        suffix = f"_{vehicle}" if vehicle and vehicle != schema.NOMINAL_VEHICLE else ""
         sim = sim.rename(
-            columns={schema.load(w): f"{w}_{model}_{tyre}_load_N" for w in schema.WHEELS}
+            columns={schema.load(w): f"{w}_{model}_{tyre}{suffix}_load_N" for w in schema.WHEELS}
         )
         frame = frame.merge(sim, on=schema.TIME, how="left")
     return frame

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
-from pipeline.analysis.compare import included_mask, load_spectra
+from pipeline.analysis.compare import chosen_vehicle, included_mask, load_spectra, vehicle_mask
 from pipeline.analysis.rainflow import level_crossings, rainflow, range_mean_histogram
 from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, speed_class_tests
 from pipeline.calibration.fit import CalibrationFit
@@ -32,7 +32,9 @@ from pipeline.segmentation.sections import section_inclusion
 #: Below this peak correlation the profile alignment is reported as not found.
 WEAK_ALIGNMENT = 0.5
 #: Nominal vehicle of a comparison table with a ``vehicle`` column (nominal | identified).
-NOMINAL_VEHICLE = "nominal"
+NOMINAL_VEHICLE = schema.NOMINAL_VEHICLE
+#: ``reference_rows(..., vehicle=ALL_VEHICLES)``: the rows of every car.
+ALL_VEHICLES = "*"
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,8 @@ class DriveTables:
     provenance: Provenance | None = None
     #: page name -> relative URL (fleet, calibration)
     links: dict[str, str] = field(default_factory=dict)
+    #: the identify stage's JSON (processed/identification/<drive>.json), if any
+    identification: dict | None = None
 
 
 def calibration_table(calibrations: dict[str, CalibrationFit]) -> pd.DataFrame:
@@ -86,13 +90,14 @@ def calibration_table(calibrations: dict[str, CalibrationFit]) -> pd.DataFrame:
 
 # rows and flags ---------------------------------------------------------------------------
 def reference_rows(
-    comparison: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = NOMINAL_VEHICLE
+    comparison: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
 ) -> pd.DataFrame:
     """Rows of one (model, tyre model) and, when the table has a ``vehicle`` column, of one
-    vehicle (default the nominal one; ``None``: every vehicle)."""
+    car (default the drive's answer: the identified car where simulated, else the nominal
+    one; :data:`ALL_VEHICLES`: every car)."""
     keep = (comparison["model"] == model) & (comparison["tyre_model"] == tyre_model)
-    if vehicle is not None and "vehicle" in comparison:
-        keep &= comparison["vehicle"] == vehicle
+    if vehicle != ALL_VEHICLES:
+        keep &= vehicle_mask(comparison, vehicle)
     return comparison[keep]
 
 
@@ -141,19 +146,25 @@ def speed_class_summary(
 
     IRI is the mean of both tracks; DLC is the standard deviation over the vehicle file's
     static wheel load, for the measurement and each simulated vehicle (``vehicle`` column:
-    nominal, identified); peak the largest load of any wheel; lift-off the share of wheel
-    samples with no load (measured: load <= 0; simulated: the model's airborne flag).
+    the drive's answer first, the identified car where simulated, then the nominal one);
+    peak the largest load of any wheel; lift-off the share of wheel samples with no load
+    (measured: load <= 0; simulated: the model's airborne flag); the simulated peak,
+    lift-off and the bias of the first car, the bias of every other car beside it.
     """
-    rows = reference_rows(comparison, model, tyre_model, vehicle=None)
+    rows = reference_rows(comparison, model, tyre_model, vehicle=ALL_VEHICLES)
     rows = rows[rows["steady"].astype(bool) & included_mask(rows)]
     vehicles = (
-        sorted(rows["vehicle"].unique(), key=lambda v: v != NOMINAL_VEHICLE)
+        sorted(
+            rows["vehicle"].unique(),
+            key=lambda v: (v != chosen_vehicle(rows), v),
+        )
         if ("vehicle" in rows)
         else [None]
     )
     mean_iri = roughness[roughness["track"] == "mean"].set_index("section_id")["iri_m_per_km"]
     out = []
     for speed, group in rows.groupby("nominal_speed_kmh", sort=True):
+        # the answer's car (its measured columns are those of every car)
         nominal = group if vehicles == [None] else group[group["vehicle"] == vehicles[0]]
         weights = nominal["n_samples"].astype(float)
         record = {
@@ -178,6 +189,17 @@ def speed_class_summary(
             * _weighted_mean(nominal["simulated_airborne_fraction"], weights),
             "bias sim-meas [%]": _weighted_mean(nominal["bias_pct"], weights),
         }
+        if len(vehicles) > 1:
+            record["bias sim-meas [%]"] = record.pop("bias sim-meas [%]")
+            record = {
+                (f"bias sim-meas, {vehicles[0]} [%]" if k == "bias sim-meas [%]" else k): v
+                for k, v in record.items()
+            }
+            for vehicle in vehicles[1:]:
+                chosen = group[group["vehicle"] == vehicle]
+                record[f"bias sim-meas, {vehicle} [%]"] = _weighted_mean(
+                    chosen["bias_pct"], chosen["n_samples"].astype(float)
+                )
         out.append(record)
     return pd.DataFrame(out)
 
@@ -201,8 +223,13 @@ def warnings_rollup(
             (
                 f"Static mismatch {mismatch:+.1f} %: the measured static sum of the four wheels "
                 f"differs from the vehicle file's weight by more than "
-                f"{settings.max_static_mismatch_pct:g} %; the simulated-minus-measured bias "
-                "follows it, so read the bias-removed RMSE.",
+                f"{settings.max_static_mismatch_pct:g} %; the nominal car's "
+                "simulated-minus-measured bias follows it, so read its bias-removed RMSE"
+                + (
+                    " (the identified car carries the measured static loads)."
+                    if chosen_vehicle(tables.comparison) != NOMINAL_VEHICLE
+                    else "."
+                ),
                 "#agreement",
             )
         )
@@ -287,6 +314,38 @@ def summary_header(
         f'{facts}{nav}<section id="summary" aria-label="summary">{table}{note}{warn}'
         f'</section>{prov}<h2 id="contents">Contents</h2>'
     )
+
+
+def add_vehicles(page: Page, identification: dict | None) -> None:
+    """The nominal and the identified car: the parameter table of the identify stage."""
+    from pipeline.report.vehicle import parameter_table
+
+    page.raw('<h3 id="vehicles">Nominal and identified car</h3>')
+    if not identification:
+        page.paragraph(
+            "No identification of this drive (processed/identification): the nominal car only.",
+            "warn",
+        )
+        return
+    validation = identification.get("validation", {})
+    errors = validation.get("dlc_relative_error", {})
+    nrmse = validation.get("nrmse", {})
+    held = validation.get("sections", [])
+    text = (
+        f"Identified from this drive's own loads ({identification.get('method', '')} "
+        f"likelihood, tyre contact {identification.get('tyre_model', '')}, training "
+        f"sections {identification.get('train_sections', [])}); a parameter the drive does "
+        "not determine keeps its file value and is marked not identifiable."
+    )
+    if held and errors.get("identified") is not None:
+        text += (
+            f" On the held-out sections {held}: mean |DLC error| "
+            f"{100 * errors['identified']:.1f} % identified vs "
+            f"{100 * errors['nominal']:.1f} % nominal, nRMSE {nrmse['identified']:.2f} vs "
+            f"{nrmse['nominal']:.2f}."
+        )
+    page.paragraph(text)
+    page.table(parameter_table(identification))
 
 
 def add_statistics(page: Page, comparison: pd.DataFrame, model: str, tyre_model: str) -> None:
@@ -540,6 +599,8 @@ def build_drive_report(
         page.image(figures.png_bytes(figure), alt, name, data)
 
     reference = reference_simulation(tables, model, tyre_model)
+    car = chosen_vehicle(comparison)
+    label = f"{model} / {tyre_model}, {car} car"
     matched = len(reference) == len(tables.smoothed)
     detail = detail_section(tables.sections, keep)
     window_s = 4.0
@@ -649,9 +710,11 @@ def build_drive_report(
     # comparison -------------------------------------------------------------------------
     page.heading("Comparison")
     page.paragraph(
-        f"Reference model {model} with {tyre_model} tyre contact, over the included "
-        "sections. Loads in kN; DLC over the vehicle file's static wheel load for both."
+        f"Reference model {model} with {tyre_model} tyre contact, the {car} car, over the "
+        "included sections (the summary shows the nominal car beside it). Loads in kN; DLC "
+        "over the vehicle file's static wheel load for both."
     )
+    add_vehicles(page, tables.identification)
     page.heading("Sections", level=3)
     page.table(section_table(sections[sections["included"]], chosen_in))
     page.raw('<h3 id="excluded-sections">Excluded sections</h3>')
@@ -694,7 +757,7 @@ def build_drive_report(
         add(
             "measured_vs_simulated.png",
             figures.time_comparison_figure(
-                tables.smoothed, reference, start, window_s, label=f"{model} / {tyre_model}"
+                tables.smoothed, reference, start, window_s, label=label
             ),
             f"Measured and simulated wheel loads, {window_s:g} s of section "
             f"{int(detail['section_id'])} (the instants of the loads figure)",
@@ -755,7 +818,7 @@ def build_drive_report(
     page.table(to_display_units(chosen_in[[c for c in DAMAGE_COLUMNS if c in chosen_in]]))
     measured_in = tables.smoothed[sample_in]
     simulated_in = reference[sample_in] if matched else reference.head(0)
-    add_load_spectra(page, add, measured_in, simulated_in, f"{model} / {tyre_model}")
+    add_load_spectra(page, add, measured_in, simulated_in, label)
 
     # calibration ------------------------------------------------------------------------
     page.heading("Calibration")
@@ -886,9 +949,9 @@ DAMAGE_COLUMNS = [
 
 
 def reference_simulation(tables: DriveTables, model: str, tyre_model: str) -> pd.DataFrame:
-    """The simulated loads of one (model, tyre model), on the samples of ``smoothed``."""
+    """The simulated loads of one (model, tyre model) and the drive's answer car (the
+    identified one where simulated), on the samples of ``smoothed``."""
     sim = tables.simulated
     keep = (sim["model"] == model) & (sim["tyre_model"] == tyre_model)
-    if "vehicle" in sim:
-        keep &= sim["vehicle"] == NOMINAL_VEHICLE
+    keep &= vehicle_mask(sim)
     return sim[keep].reset_index(drop=True)

@@ -1,4 +1,9 @@
-"""Stage ``compare``: measured vs simulated statistics -> ``processed/comparison``, metrics."""
+"""Stage ``compare``: measured vs simulated statistics -> ``processed/comparison``, metrics.
+
+Every simulated car (``vehicle``: nominal, identified) gets its rows; the DLC over the vehicle
+file's static wheel load (``*_dlc_vehicle_static``) uses the file's loads for both cars, the
+simulated DLC (``simulated_dlc``) each car's own static load.
+"""
 
 from __future__ import annotations
 
@@ -7,16 +12,23 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from pipeline import schema
-from pipeline.analysis.compare import DurabilitySettings, comparison_table, drive_metrics
+from pipeline.analysis.compare import (
+    DurabilitySettings,
+    chosen_vehicle,
+    comparison_table,
+    drive_metrics,
+    vehicle_mask,
+)
 from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, speed_class_tests
 from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
 from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import distinct_rows, read_table, write_table
-from pipeline.io.vehicle import read_vehicle
+from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.sections import road_coverage, section_inclusion
@@ -44,9 +56,12 @@ def measured_static_loads(loads_quality: pd.DataFrame) -> dict[str, float]:
     return out
 
 
-def regression_metrics(table: pd.DataFrame, model: str, tyre_model: str) -> dict:
-    """The per-drive statistics as a small DVC-metrics dict (speed slopes, tests)."""
+def regression_metrics(
+    table: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
+) -> dict:
+    """The per-drive statistics of one car as a small DVC-metrics dict (speed slopes, tests)."""
     out: dict = {}
+    table = table[vehicle_mask(table, vehicle)]
     coefficients = drive_regressions(table, model, tyre_model)
     for response, group in coefficients.groupby("response", sort=True):
         speed = group[group["term"] == "speed_mps"]
@@ -77,18 +92,34 @@ SIMULATED_COLUMNS = [schema.load(w) for w in schema.WHEELS] + [
 ]
 
 
-def simulated_combinations(path: Path) -> Iterator[tuple[tuple[str, str], pd.DataFrame]]:
-    """Each (model, tyre model) of ``simulated`` in sorted order with its loads and airborne
-    flags, read one at a time (a one-hour drive's eight combinations do not fit at once)."""
+def simulated_vehicle_labels(path: Path) -> list[str]:
+    """The cars of ``simulated`` (``nominal`` first; a table without the column: nominal)."""
+    if schema.VEHICLE not in pq.read_schema(path).names:
+        return [schema.NOMINAL_VEHICLE]
+    found = [label for (label,) in distinct_rows(path, [schema.VEHICLE])]
+    return sorted(found, key=lambda v: (v != schema.NOMINAL_VEHICLE, v))
+
+
+def simulated_combinations(
+    path: Path, vehicle: str | None = None
+) -> Iterator[tuple[tuple[str, str], pd.DataFrame]]:
+    """Each (model, tyre model) of ``simulated`` (of one car, ``vehicle``) in sorted order
+    with its loads and airborne flags, read one at a time (a one-hour drive's eight
+    combinations do not fit at once)."""
     for model, tyre_model in distinct_rows(path, ["model", "tyre_model"]):
-        yield (
-            (model, tyre_model),
-            read_table(
-                path,
-                columns=SIMULATED_COLUMNS,
-                filters=[("model", "=", model), ("tyre_model", "=", tyre_model)],
-            ),
+        frame = read_table(
+            path,
+            columns=SIMULATED_COLUMNS,
+            filters=schema.combination_filter(model, tyre_model, vehicle),
         )
+        if len(frame):
+            yield (model, tyre_model), frame
+
+
+def identified_static_loads(paths: Paths, drive_id: str) -> dict[str, float]:
+    """Static wheel loads of the identified car (N), from its vehicle file."""
+    car = read_vehicle_file(paths.identification_yaml(drive_id))
+    return dict(zip(schema.WHEELS, car.static_wheel_load_N, strict=True))
 
 
 def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: pd.DataFrame):
@@ -108,7 +139,9 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
-    """Run stage ``compare`` for one drive."""
+    """Run stage ``compare`` for one drive: the rows of every simulated car (``vehicle``),
+    the metrics of the drive's answer (the identified car where simulated) with the nominal
+    car's beside them (``nominal``)."""
     settings = config.comparison
     durability = durability_settings(settings, str(paths.params))
     vehicle = read_vehicle(paths, read_drive_meta(paths, drive_id).vehicle_id)
@@ -117,18 +150,41 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         measured_static_loads(read_table(quality_path)) if quality_path.is_file() else {}
     )
     sections = read_table(paths.table("sections", drive_id))
-    table = comparison_table(
-        read_table(paths.table("smoothed", drive_id), columns=SMOOTHED_COLUMNS),
-        simulated_combinations(paths.table("simulated", drive_id)),
-        sections,
-        read_table(paths.table("roughness", drive_id)),
-        measured_static_N=measured_static,
-        simulated_static_N=dict(zip(schema.WHEELS, vehicle.static_wheel_load_N, strict=True)),
-        durability=durability,
-        inclusion=inclusion_of(config, paths, drive_id, sections),
-    )
+    smoothed = read_table(paths.table("smoothed", drive_id), columns=SMOOTHED_COLUMNS)
+    roughness = read_table(paths.table("roughness", drive_id))
+    inclusion = inclusion_of(config, paths, drive_id, sections)
+    simulated_path = paths.table("simulated", drive_id)
+    file_static = dict(zip(schema.WHEELS, vehicle.static_wheel_load_N, strict=True))
+    tables = []
+    for label in simulated_vehicle_labels(simulated_path):
+        static = (
+            file_static
+            if label == schema.NOMINAL_VEHICLE
+            else identified_static_loads(paths, drive_id)
+        )
+        tables.append(
+            comparison_table(
+                smoothed,
+                simulated_combinations(
+                    simulated_path,
+                    label if schema.VEHICLE in pq.read_schema(simulated_path).names else None,
+                ),
+                sections,
+                roughness,
+                measured_static_N=measured_static,
+                simulated_static_N=static,
+                durability=durability,
+                inclusion=inclusion,
+                vehicle=label,
+                reference_static_N=file_static,
+            )
+        )
+    table = pd.concat(tables, ignore_index=True) if len(tables) > 1 else tables[0]
     write_table(paths.table("comparison", drive_id), table)
     model, tyre_model = settings.reference_model, settings.reference_tyre_model
-    metrics = {"drive_id": drive_id} | drive_metrics(table, model, tyre_model)
-    metrics["statistics"] = regression_metrics(table, model, tyre_model)
+    headline = chosen_vehicle(table)
+    metrics = {"drive_id": drive_id} | drive_metrics(table, model, tyre_model, headline)
+    metrics["statistics"] = regression_metrics(table, model, tyre_model, headline)
+    if headline != schema.NOMINAL_VEHICLE:
+        metrics["nominal"] = drive_metrics(table, model, tyre_model, schema.NOMINAL_VEHICLE)
     write_json(paths.metrics(drive_id), metrics)

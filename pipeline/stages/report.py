@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from pipeline import schema
 from pipeline.calibration.select import select_fit
@@ -14,7 +16,7 @@ from pipeline.io.atomic import write_bytes, write_text
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
 from pipeline.io.hashing import file_hash
-from pipeline.io.parquet import read_table
+from pipeline.io.parquet import distinct_rows, read_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import QUALITY_STAGES, Paths
 from pipeline.report import provenance
@@ -88,13 +90,21 @@ def read_drive_tables(
         simulated=read_simulated(paths, drive_id, reference),
         quality=quality,
         calibrations=calibrations,
+        identification=read_identification(paths, drive_id),
     )
+
+
+def read_identification(paths: Paths, drive_id: str) -> dict | None:
+    """The identify stage's JSON of the drive, or None when it has none."""
+    path = paths.identification_json(drive_id)
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
 
 
 def read_simulated(
     paths: Paths, drive_id: str, reference: tuple[str, str] | None = None
 ) -> pd.DataFrame:
-    """``simulated``, or with ``reference`` only its rows, identifiers and loads.
+    """``simulated``, or with ``reference`` only its rows of the drive's answer car (the
+    identified one where simulated, else the nominal one), identifiers and loads.
 
     The identifiers of the reference rows are categorical constants (a long drive has
     millions of rows).
@@ -103,10 +113,13 @@ def read_simulated(
     if reference is None:
         return read_table(path)
     loads = [schema.load(w) for w in schema.WHEELS]
-    frame = read_table(
-        path, loads, filters=[("model", "=", reference[0]), ("tyre_model", "=", reference[1])]
-    )
+    vehicle = None
+    if schema.VEHICLE in pq.read_schema(path).names:
+        vehicle = schema.headline_vehicle(v for (v,) in distinct_rows(path, [schema.VEHICLE]))
+    frame = read_table(path, loads, filters=schema.combination_filter(*reference, vehicle))
     codes = np.zeros(len(frame), dtype=np.int8)
+    if vehicle is not None:
+        frame.insert(0, schema.VEHICLE, pd.Categorical.from_codes(codes, [vehicle]))
     frame.insert(0, "tyre_model", pd.Categorical.from_codes(codes, [reference[1]]))
     frame.insert(0, "model", pd.Categorical.from_codes(codes, [reference[0]]))
     return frame

@@ -1,9 +1,14 @@
-"""Stage ``simulate``: every chosen vehicle model x tyre model over the measured drive.
+"""Stage ``simulate``: every chosen vehicle model x tyre model over the measured drive, for the
+nominal car (the vehicle file) and the car identified from the drive.
 
 Each combination is simulated once over the whole drive (so that every section starts from
 the state the car really has there, not from rest) on the strain time base, at the measured
-speed, over the aligned profile (the car placed by the distance map); rows are labelled with
-their section. The work is :func:`pipeline.analysis.matched.simulate_combination`.
+speed, over the profile on its own axis (the car placed by the distance map's
+``profile_distance``); rows are labelled with their section and their car (``vehicle``:
+``nominal``, ``identified``; ``simulation.vehicles``). The identified car is the identify
+stage's ``processed/identification/<drive>.yaml`` (parameters the drive could not determine
+carry their file values there); without that file only the nominal car is simulated and a
+flagged quality row says why. The work is :func:`pipeline.analysis.matched.simulate_combination`.
 """
 
 from __future__ import annotations
@@ -25,12 +30,14 @@ from pipeline.analysis.matched import (
 )
 from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
+from pipeline.errors import InputError
 from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import TableWriter, read_table, write_table
-from pipeline.io.vehicle import read_vehicle
+from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
 from pipeline.segmentation.distance_map import DistanceMap
+from pipeline.vehicle.parameters import VehicleParameters
 
 __all__ = ["LOAD_COLUMNS", "SimulatedLoads", "run_drive", "simulated_columns"]
 
@@ -38,21 +45,27 @@ LOAD_COLUMNS = [schema.load(w) for w in schema.WHEELS]
 
 
 class SimulatedLoads(Mapping):
-    """``(model, tyre model) -> wheel loads (n, 4)``, read back from ``simulated`` on access.
+    """``(model, tyre model) -> wheel loads (n, 4)`` of one car, read back from ``simulated``
+    on access.
 
     For :func:`tyre_effects_table`, so that the stage never holds every combination's loads
     at once. Each access reads the four load columns of one combination.
     """
 
-    def __init__(self, path, keys: list[tuple[str, str]]) -> None:
+    def __init__(
+        self, path, keys: list[tuple[str, str]], vehicle: str = schema.NOMINAL_VEHICLE
+    ) -> None:
         self._path = path
         self._keys = list(keys)
+        self._vehicle = vehicle
 
     def __getitem__(self, key: tuple[str, str]) -> np.ndarray:
         if key not in self._keys:
             raise KeyError(key)
         frame = read_table(
-            self._path, columns=LOAD_COLUMNS, filters=schema.combination_filter(*key)
+            self._path,
+            columns=LOAD_COLUMNS,
+            filters=schema.combination_filter(*key, vehicle=self._vehicle),
         )
         # C order, as simulate_inputs returns them
         return np.column_stack([frame[column].to_numpy() for column in LOAD_COLUMNS])
@@ -64,44 +77,98 @@ class SimulatedLoads(Mapping):
         return len(self._keys)
 
 
+def simulated_vehicles(
+    config: PipelineConfig, paths: Paths, drive_id: str, nominal: VehicleParameters
+) -> tuple[list[tuple[str, VehicleParameters]], list[QualityRow]]:
+    """(label, car) of every car ``simulation.vehicles`` asks for, and the quality rows of
+    the ones that could not be had (an identified car without the identify stage's file)."""
+    wanted = config.simulation.vehicles
+    for label in wanted:
+        if label not in schema.VEHICLES:
+            raise InputError(
+                str(paths.params),
+                "key simulation.vehicles",
+                f"labels among {', '.join(schema.VEHICLES)}",
+                repr(label),
+            )
+    out, rows = [], []
+    for label in dict.fromkeys(wanted):
+        if label == schema.NOMINAL_VEHICLE:
+            out.append((label, nominal))
+            continue
+        path = paths.identification_yaml(drive_id)
+        found = path.is_file()
+        rows.append(
+            QualityRow(
+                STAGE,
+                "identified vehicle",
+                "vehicle",
+                "measured" if found else "flagged",
+                0 if found else 1,
+                1,
+                float("nan"),
+                f"simulated from {path.relative_to(paths.root).as_posix()}"
+                if found
+                else f"{path.relative_to(paths.root).as_posix()} missing (run the identify "
+                "stage): only the nominal car simulated",
+            )
+        )
+        if found:
+            out.append((label, read_vehicle_file(path)))
+    return out, rows
+
+
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``simulate`` for one drive.
 
-    Each combination is simulated and streamed into ``simulated`` one chunk of samples at a
-    time (memory: one chunk, not the drive); the tyre-effects table reads the loads back.
+    Each car and combination is simulated and streamed into ``simulated`` one chunk of
+    samples at a time (memory: one chunk, not the drive); the tyre-effects table (of the
+    nominal car) reads the loads back.
     """
     meta = read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
+    cars, rows = simulated_vehicles(config, paths, drive_id, vehicle)
     signals = read_table(paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE])
     distance_map = DistanceMap.from_table(read_table(paths.table("alignment", drive_id)))
-    profile = distance_map.aligned_profile(
-        read_table(paths.table("profile", drive_id)), schema.DISTANCE
-    )
+    profile = read_table(paths.table("profile", drive_id))
     sections = read_table(paths.table("sections", drive_id))
     time = signals[schema.TIME].to_numpy()
     distance = signals[schema.DISTANCE].to_numpy()
     del signals
-    on_road = distance_map.aligned_distance(distance)
+    # the car on the profile's own axis (not a shifted copy of the profile)
+    on_road = distance_map.profile_distance(distance)
     ids = section_index(time.size, sections)
     x = profile[schema.DISTANCE].to_numpy()
     left = profile[schema.height("left")].to_numpy()
     right = profile[schema.height("right")].to_numpy()
-    rows: list[QualityRow] = []
     simulated = combinations(config.simulation.models, config.simulation.tyre_models)
     simulated_path = paths.table("simulated", drive_id)
     with TableWriter(simulated_path) as writer:
-        for model, tyre_model in simulated:
-            rows += simulate_combination(
-                writer, vehicle, model, tyre_model, time, distance, ids, x, left, right, on_road
-            )
+        for label, car in cars:
+            for model, tyre_model in simulated:
+                rows += simulate_combination(
+                    writer,
+                    car,
+                    model,
+                    tyre_model,
+                    time,
+                    distance,
+                    ids,
+                    x,
+                    left,
+                    right,
+                    on_road,
+                    vehicle_label=label,
+                )
     reference = reference_combination(
         simulated, (config.comparison.reference_model, config.comparison.reference_tyre_model)
     )
-    loads_by_model = SimulatedLoads(simulated_path, simulated)
+    effects_car = cars[0][0]
+    loads_by_model = SimulatedLoads(simulated_path, simulated, effects_car)
     effects = tyre_effects_table(
         profile,
-        tyre_parameters(vehicle)["front"],
-        tyre_deflection_m(vehicle, loads_by_model[reference]),
+        tyre_parameters(dict(cars)[effects_car])["front"],
+        tyre_deflection_m(dict(cars)[effects_car], loads_by_model[reference]),
         loads_by_model,
         texture_rms_m=config.simulation.texture_rms_m,
     )
