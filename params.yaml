@@ -105,6 +105,9 @@ identification:                    # the car identified from its own drive (iden
   smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
   estimate_tyre_damping: false     # confounded with the gauges' phase (hysteresis): file value
   min_train_s: 30.0                # less driving to fit on: nothing dynamic is estimated
+  jackknife_blocks: 8              # blocks of the training sections for the jackknife variance (0: off)
+  min_block_s: 10.0                # shortest jackknife block, s
+  load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

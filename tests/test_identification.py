@@ -125,8 +125,12 @@ def truth_car(rng) -> VehicleParameters:
     return set_values(NOMINAL, values)
 
 
-def independent_case(seed: int, duration_s: float = 90.0, noise_sd_N: float = 20.0):
-    """(truth car, fit, space) on one independently generated drive at 60 km/h."""
+def independent_case(
+    seed: int, duration_s: float = 90.0, noise_sd_N: float = 20.0, gain_sd: float = 0.0
+):
+    """(truth car, fit, space, (loads, road, spectra of 15 s blocks)) on one independently
+    generated drive at 60 km/h; with ``gain_sd`` each wheel's load is ``1 + g`` times the
+    true one, ``g ~ N(0, gain_sd)`` (a gauge's dynamic gain error)."""
     rng = np.random.default_rng(seed)
     truth = truth_car(rng)
     # simulated at 1 kHz (lsim holds the input linear between samples: exact enough there),
@@ -136,14 +140,21 @@ def independent_case(seed: int, duration_s: float = 90.0, noise_sd_N: float = 20
     w, wdot = random_road(rng, t, 60 / 3.6, truth.wheelbase_m)
     y = lsim_loads(truth, t, w, wdot)[::5]
     w = w[::5]
+    if gain_sd > 0:  # its own stream: the other draws are those without gain errors
+        y = y * (1.0 + np.random.default_rng(seed + 10_000).normal(0.0, gain_sd, 4))
     y = y + ar1_noise(rng, len(y), noise_sd_N)
     static = truth.static_wheel_load_N
     axle = StaticAxleLoads(static[0] + static[1], static[2] + static[3])
     free = tuple(n for n in DYNAMIC_NAMES if "tyre_damping" not in n)
     fixed = {n: get_value(truth, n) for n in DYNAMIC_NAMES if n not in free}
     space = ParameterSpace(with_static_loads(NOMINAL, axle), axle, free, fixed)
-    fit = fit_frequency(space, [section_spectra(0, fs, y, w, (0.5, 20.0))])
-    return truth, fit, space, (y, w)
+    spectra = [section_spectra(0, fs, y, w, (0.5, 20.0))]
+    fit = fit_frequency(space, spectra)
+    blocks = [
+        section_spectra(k, fs, y[rows], w[rows], (0.5, 20.0))
+        for k, rows in enumerate(np.array_split(np.arange(len(y)), 6))
+    ]
+    return truth, fit, space, (y, w, blocks, spectra)
 
 
 # --------------------------------------------------------------------- model
@@ -190,6 +201,27 @@ def test_standstill_warp_is_removed():
     assert np.abs(gain @ plane).max() < 1e-6 * np.abs(gain).max()
 
 
+def test_static_loads_are_the_first_standstills_not_the_braked_ones():
+    """After braking a gauge with hysteresis stands on a branch (the front coming down, the
+    rear going up): the last standstill's loads are off by tens of newtons, the first
+    standstill's (the car set down before the drive) are not. The static loads are the first
+    standstill's; the disagreement widens their uncertainty."""
+    rng = np.random.default_rng(8)
+    n = 3000
+    time = np.arange(n) * 0.01
+    speed = np.where((time < 5) | (time > 25), 0.0, 15.0)
+    flat = NOMINAL.static_wheel_load_N
+    loads = np.tile(flat, (n, 1)) + rng.normal(0, 3.0, (n, 4))
+    branch = np.array([-47.0, -40.0, 43.0, 38.0])  # a hysteresis branch after braking
+    loads[time > 25] += branch
+    static = static_loads(time, speed, loads)
+    assert static.n_runs == 2
+    assert np.abs(static.wheel_load_N / flat - 1).max() < 5e-4
+    assert np.all(static.wheel_load_sd_N > 0.5 * np.abs(branch) / np.sqrt(2) / np.sqrt(2))
+    # averaging both standstills would have been off by half the branch offset
+    assert np.abs(0.5 * branch / flat).max() > 0.007
+
+
 # --------------------------------------------------------------------- independent generator
 @pytest.mark.parametrize("seed", [11, 12])
 def test_independent_generator_parameters_within_tolerance(seed):
@@ -201,20 +233,41 @@ def test_independent_generator_parameters_within_tolerance(seed):
         assert abs(error) < tolerance, (name, error)
 
 
-@pytest.mark.slow
-def test_independent_generator_intervals_cover_the_truth():
-    covered, total = {}, 0
+@pytest.mark.slow  # 20 seeds, two fits each: ~2 min on a quiet machine
+def test_independent_generator_intervals_cover_the_truth_with_gauge_gain_errors():
+    """Each wheel's load carries a dynamic gain error (1 % sd, as a gauge's hysteresis gives
+    on the synthetic chain), which the likelihood cannot see: its sandwich intervals alone
+    under-cover; with the jackknife over 15 s blocks and the gain nuisance
+    (``load_gain_sd``) the 95 % intervals cover the truth in 90-99 % of the cases."""
+    import scipy.stats
+
+    from pipeline.identification.core import (
+        combined_covariance,
+        gain_sensitivity,
+        jackknife_covariance,
+    )
+
+    gain_sd = 0.01
+    covered, likelihood_only = {}, {}
     for seed in range(100, 120):
-        truth, fit, space, _ = independent_case(seed)
-        se = np.sqrt(np.diag(fit.covariance()))
+        truth, fit, space, (_, _, blocks, spectra) = independent_case(seed, gain_sd=gain_sd)
+        sandwich = fit.covariance()
+        jackknife, _ = jackknife_covariance(space, blocks, fit.theta, 1.0)
+        cov, dof = combined_covariance(sandwich, jackknife, len(blocks))
+        sensitivity = gain_sensitivity(spectra, fit)
+        cov = cov + gain_sd**2 * sensitivity @ sensitivity.T
+        se, se_l = np.sqrt(np.diag(cov)), np.sqrt(np.diag(sandwich))
         for j, name in enumerate(space.free):
             true_theta = np.log(get_value(truth, name) / get_value(space.reference, name))
-            covered.setdefault(name, []).append(abs(fit.theta[j] - true_theta) <= 1.96 * se[j])
-        total += 1
-    for name, hits in covered.items():
-        share = np.mean(hits)
+            z = 1.96 if not np.isfinite(dof[j]) else scipy.stats.t.ppf(0.975, dof[j])
+            error = abs(fit.theta[j] - true_theta)
+            covered.setdefault(name, []).append(error <= z * se[j])
+            likelihood_only.setdefault(name, []).append(error <= 1.96 * se_l[j])
+    shares = {name: float(np.mean(hits)) for name, hits in covered.items()}
+    for name, share in shares.items():
         assert 0.85 <= share <= 1.0, (name, share)
-    assert 0.90 <= np.mean([np.mean(h) for h in covered.values()]) <= 0.99
+    assert 0.90 <= np.mean(list(shares.values())) <= 0.99, shares
+    assert np.mean([np.mean(h) for h in likelihood_only.values()]) < 0.85
 
 
 def test_predicted_load_equals_the_response_matrix_times_the_road():
@@ -229,7 +282,7 @@ def test_time_domain_output_error_agrees_with_the_whittle_fit():
     """The second estimator: exact time stepping, band-passed output error, Newey-West
     sandwich. Both find the truth; the Whittle fit is kept (faster, exact continuous model,
     coloured-noise weighting), the two agree within their uncertainty."""
-    truth, fit, space, (y, w) = independent_case(21, duration_s=40.0)
+    truth, fit, space, (y, w, _, _) = independent_case(21, duration_s=40.0)
     band = (0.5, 20.0)
     record = SectionRecord(band_pass(y, 1 / 200.0, band), w, 1 / 200.0, 0)
     time_fit = fit_time(space, [record], band, theta0=fit.theta)

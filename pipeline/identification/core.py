@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 import scipy.interpolate
 import scipy.optimize
+import scipy.stats
 
 from pipeline.errors import InputError
 from pipeline.identification import frequency as freq
@@ -91,8 +92,10 @@ class Estimate:
     nominal: float
     interval_95: tuple[float, float] | None = None
     source: str = "file"  # "static", "dynamic" or "file"
-    interval_method: str = ""  # "wald (log)", "profile likelihood", "delta"
+    interval_method: str = ""  # "wald (log)", "profile likelihood", "delta", "jackknife ..."
     reason: str = ""  # why not identifiable
+    #: the likelihood's (sandwich) standard error alone, where the jackknife's was larger
+    sd_likelihood: float | None = None
 
 
 @dataclass(frozen=True)
@@ -405,6 +408,112 @@ def _profile_interval(space, spectra, fit, j: int, se: float) -> tuple[float, fl
     return (min(out), max(out))
 
 
+def training_blocks(
+    rows_by_section: dict[int, np.ndarray], n_blocks: int, min_block: int
+) -> list[tuple[int, np.ndarray]]:
+    """The training rows cut into about ``n_blocks`` consecutive blocks of equal length
+    (each section into a share of the blocks proportional to its length, at least one, no
+    block shorter than ``min_block`` samples); ``(section id, rows)`` per block."""
+    total = sum(len(r) for r in rows_by_section.values())
+    out = []
+    for sid, rows in rows_by_section.items():
+        share = max(1, round(n_blocks * len(rows) / max(total, 1)))
+        share = max(1, min(share, len(rows) // max(min_block, 1)))
+        for part in np.array_split(rows, share):
+            out.append((sid, part))
+    return out
+
+
+def jackknife_covariance(
+    space: ParameterSpace,
+    block_spectra: list[freq.SectionSpectra],
+    theta: np.ndarray,
+    smoothing_bandwidth_hz: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Delete-one-block jackknife covariance of the log ratios, and the leave-one-out
+    estimates.
+
+    The Whittle fit is repeated over the blocks (stretches of the training sections, each
+    with its own spectra and delay), started at ``theta``; then each block is left out in
+    turn by one Gauss-Newton step from that optimum,
+    ``theta_(-b) = theta + (J^T J - J_b^T J_b)^-1 J_b^T r_b`` (block ``b``'s delay dropped),
+    the usual linearised jackknife of a least-squares fit (at these relative errors, 0.1-1 %,
+    the step is within a few per cent of a full refit). The covariance is
+    ``(B - 1) / B sum_b (theta_(-b) - mean)(theta_(-b) - mean)^T``. It sees what varies
+    between stretches of road and speeds (the profile's errors, the car's position, a
+    contact model or gauge that is right at one amplitude and not at another), which the
+    likelihood, built on the road input being exact, does not.
+    """
+    n = len(block_spectra)
+    p = len(space.free)
+    fit = freq.fit_frequency(
+        space,
+        block_spectra,
+        theta0=theta,
+        smoothing_bandwidth_hz=smoothing_bandwidth_hz,
+        rounds=2,
+    )
+    jac, residual = fit.jacobian, fit.residual
+    # block of each whitened residual (the layout of frequency._whitened)
+    block = np.concatenate(
+        [np.full(2 * s.load.size, k, dtype=int) for k, s in enumerate(block_spectra)]
+    )
+    hessian = jac.T @ jac
+    loo = []
+    for b in range(n):
+        rows = block == b
+        jb, rb = jac[rows], residual[rows]
+        keep = np.ones(jac.shape[1], dtype=bool)
+        if jac.shape[1] > p:  # the left-out block's own delay
+            keep[p + b] = False
+        h = (hessian - jb.T @ jb)[np.ix_(keep, keep)]
+        step = np.linalg.lstsq(h, (jb.T @ rb)[keep], rcond=None)[0]
+        loo.append(fit.theta + step[:p])
+    loo = np.array(loo)
+    centred = loo - loo.mean(axis=0)
+    return (n - 1) / n * centred.T @ centred, loo
+
+
+def gain_sensitivity(spectra: list[freq.SectionSpectra], fit: freq.FrequencyFit) -> np.ndarray:
+    """``d theta / d g_w``, shape (p, 4): how the log ratios move when wheel ``w``'s measured
+    dynamic load is ``(1 + g_w)`` times the true one (a gauge's gain in dynamic use: its
+    hysteresis and nonlinearity under small fast cycles, which the static calibration and
+    the likelihood do not see).
+
+    Implicit differentiation of the Whittle optimum at the fit's weights: with ``J`` the
+    sensitivities of the whitened residuals to the parameters (and the section delays) and
+    ``D_w`` those to ``g_w`` (wheel ``w``'s whitened load DFT), ``d theta = -(J^T J)^-1 J^T D``.
+    """
+    p = len(fit.theta)
+    columns = []
+    for k in range(len(WHEELS)):
+        only = [np.where(np.arange(s.load.shape[1]) == k, s.load, 0.0) for s in spectra]
+        columns.append(freq._whitened(only, fit.scale))
+    d = np.column_stack(columns)
+    return -np.linalg.lstsq(fit.jacobian, d, rcond=None)[0][:p]
+
+
+def combined_covariance(
+    likelihood: np.ndarray, jackknife: np.ndarray | None, n_blocks: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The covariance of the estimates and the degrees of freedom of each parameter's
+    interval: per parameter the larger of the likelihood's (sandwich) and the jackknife's
+    variance, the likelihood's correlations kept (the jackknife's, from a few blocks, are
+    too noisy to decide identifiability on). Degrees of freedom: ``inf`` where the
+    likelihood's variance is the larger, ``B - 1`` where the jackknife's is."""
+    p = likelihood.shape[0]
+    dof = np.full(p, np.inf)
+    if jackknife is None or p == 0:
+        return likelihood, dof
+    var_l = np.clip(np.diag(likelihood), 0.0, None)
+    var_j = np.clip(np.diag(jackknife), 0.0, None)
+    wins = var_j > var_l
+    sd = np.sqrt(np.where(wins, var_j, var_l))
+    dof[wins] = max(n_blocks - 1, 1)
+    corr = _correlation(likelihood)
+    return corr * np.outer(sd, sd), dof
+
+
 def identify(
     data: DriveData,
     vehicle: VehicleParameters,
@@ -529,6 +638,33 @@ def identify(
     else:
         theta, cov = fit.theta, cov
     identified = space.vehicle(theta)
+    likelihood_cov = cov
+    dof = np.full(len(space.free), np.inf)
+    gain_var = np.zeros(len(space.free))
+    jackknife = None
+    if settings.jackknife_blocks >= 3 and space.free:
+        blocks = training_blocks(rows, settings.jackknife_blocks, round(settings.min_block_s / dt))
+        if len(blocks) >= 3:
+            block_spectra = _spectra(
+                data, reference, tyre_model, dict(enumerate(b for _, b in blocks)), band
+            )
+            jackknife, _ = jackknife_covariance(
+                space, block_spectra, theta, settings.smoothing_bandwidth_hz
+            )
+            cov, dof = combined_covariance(cov, jackknife, len(blocks))
+            notes.append(
+                f"intervals: the larger of the likelihood's and a delete-one-block jackknife "
+                f"variance over {len(blocks)} blocks of the training sections"
+            )
+    if settings.load_gain_sd > 0 and space.free and settings.method == "frequency":
+        sensitivity = gain_sensitivity(spectra, fit)
+        gain_cov = settings.load_gain_sd**2 * sensitivity @ sensitivity.T
+        gain_var = np.diag(gain_cov).copy()
+        cov = cov + gain_cov
+        notes.append(
+            f"intervals include a dynamic gain uncertainty of {100 * settings.load_gain_sd:g} % "
+            "per wheel's load (identification.load_gain_sd)"
+        )
 
     # the standstills' warp (uneven road under a four-wheeled car), with the identified car
     gain = frequency_response(identified, np.zeros(1))[0].real
@@ -560,18 +696,26 @@ def identify(
     # the free values are ratios to the file's, which the static loads do not change
     identified = space.vehicle(theta)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    se_likelihood = np.sqrt(np.clip(np.diag(likelihood_cov), 0.0, None))
 
     # 4. intervals
     estimates: dict[str, Estimate] = {}
     for j, name in enumerate(space.free):
         value = get_value(identified, name)
-        interval = (value * np.exp(-Z_95 * se[j]), value * np.exp(Z_95 * se[j]))
+        z = Z_95 if not np.isfinite(dof[j]) else float(scipy.stats.t.ppf(0.975, dof[j]))
+        interval = (value * np.exp(-z * se[j]), value * np.exp(z * se[j]))
         method = "wald (log ratio)"
-        if settings.method == "frequency":
-            profiled = _profile_interval(space, spectra, fit, j, se[j])
+        if np.isfinite(dof[j]):
+            method = f"jackknife (t, {dof[j]:g} df)"
+        elif settings.method == "frequency":
+            profiled = _profile_interval(space, spectra, fit, j, se_likelihood[j])
             if profiled is not None:
+                # the gain nuisance widens each side in quadrature (log ratios)
+                centre = theta[j]
+                lo = centre - np.hypot(centre - profiled[0], Z_95 * np.sqrt(gain_var[j]))
+                hi = centre + np.hypot(profiled[1] - centre, Z_95 * np.sqrt(gain_var[j]))
                 base = get_value(reference, name)
-                interval = (base * np.exp(profiled[0]), base * np.exp(profiled[1]))
+                interval = (base * np.exp(lo), base * np.exp(hi))
                 method = "profile likelihood"
         estimates[name] = Estimate(
             value=value,
@@ -581,6 +725,7 @@ def identify(
             interval_95=(float(interval[0]), float(interval[1])),
             source="dynamic",
             interval_method=method,
+            sd_likelihood=float(value * se_likelihood[j]),
         )
     for name in DYNAMIC_NAMES:
         if name not in estimates:

@@ -5,7 +5,8 @@ JSON shape (keys of the vehicle file; every numeric leaf present)::
 
     {"drive_id": ..., "tyre_model": ..., "method": ...,
      "vehicle": {"sprung_mass_kg": {"value", "sd", "identifiable", "nominal", "interval_95",
-                                    "source", "interval_method", "reason"}, ...,
+                                    "source", "interval_method", "reason",
+                                    "sd_likelihood"}, ...,
                  "axles": {"front": {...}, "rear": {...}}},
      "correlation": {"names": [...], "matrix": [[...]]},
      "validation": {"sections": [...], "dlc_relative_error": {"identified", "nominal"},
@@ -13,7 +14,9 @@ JSON shape (keys of the vehicle file; every numeric leaf present)::
      "static": {...}, "tyre_log_likelihood": {...}, "train_sections": [...]}
 
 ``sd`` and ``interval_95`` are null for a parameter that is not identifiable (its ``value`` is
-the file value).
+the file value). For a dynamic parameter ``sd`` is the standard error the interval uses (the
+larger of the likelihood's and the jackknife's, with the load-gain nuisance), and
+``sd_likelihood`` the likelihood's (sandwich) alone.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ def _leaf(e: Estimate) -> dict[str, Any]:
         "source": e.source,
         "interval_method": e.interval_method,
         "reason": e.reason,
+        "sd_likelihood": None if e.sd_likelihood is None else float(e.sd_likelihood),
     }
 
 

@@ -21,7 +21,14 @@ class IdentificationSettings:
     phase at the wheel hop by about 2 degrees, as much as a gauge's hysteresis does (the
     sample drives: +45 % with a 4 % standard error), so it is kept at the file value.
     ``min_train_s``: with less driving in the training sections no dynamic parameter is
-    estimated (all reported not identifiable, the file values kept).
+    estimated (all reported not identifiable, the file values kept). ``jackknife_blocks``:
+    the training sections are cut into about this many blocks (none shorter than
+    ``min_block_s``) and each parameter's variance is the larger of the likelihood's and the
+    delete-one-block jackknife's (fewer than 3 blocks, or 0: the likelihood's alone).
+    ``load_gain_sd``: the relative standard uncertainty of each wheel's measured dynamic load
+    gain (a gauge's hysteresis and nonlinearity under small fast load cycles: 0.03-2 % on the
+    synthetic chain's gauges), propagated into the dynamic parameters' covariance as a
+    nuisance (0: none); the static loads are not affected.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -34,3 +41,6 @@ class IdentificationSettings:
     smoothing_bandwidth_hz: float = 1.0
     estimate_tyre_damping: bool = False
     min_train_s: float = 30.0
+    jackknife_blocks: int = 8
+    min_block_s: float = 10.0
+    load_gain_sd: float = 0.01

@@ -1,10 +1,15 @@
 """Static identification from the standstills: wheel loads, total mass, CG along and across.
 
 At rest each wheel carries its share of the weight. The static load of a wheel is the mean of
-its load over every standstill run (speed below ``standstill_speed_mps`` for at least 1 s; the
-start and the end of the drive). Its standard uncertainty combines the disagreement between the
-standstills (a drift the loads stage did not remove, a hysteresis branch) with the calibration's
-own per-sample uncertainty, which does not average out (the same gauge curve at every sample)::
+its load over the first standstill run (speed below ``standstill_speed_mps`` for at least 1 s):
+the car set down on its wheels before the drive, where the loads stage anchors the gauges'
+drift. A later standstill follows braking, which leaves a gauge with hysteresis on one branch
+or the other (the front gauges coming down an unloading branch, the rear ones up a loading
+branch): on the synthetic chain its loads are off by up to 47 N (1.3-1.9 %) where the first
+standstill's are within 3 N, so averaging the two put the static wheel loads 0.7-1.1 % off.
+The later standstills enter the uncertainty only: it combines the disagreement between the
+standstills with the calibration's own per-sample uncertainty, which does not average out
+(the same gauge curve at every sample)::
 
     u^2 = (sd of the standstill means)^2 / n_runs + mean(load_sd at rest)^2
 
@@ -102,8 +107,7 @@ def static_loads(
     edges = np.flatnonzero(np.diff(np.concatenate([[0], rest.astype(np.int8), [0]])))
     runs = list(zip(edges[::2], edges[1::2], strict=True))
     means = np.array([np.nanmean(load_N[a:b], axis=0) for a, b in runs])  # (runs, 4)
-    counts = np.array([np.sum(np.isfinite(load_N[a:b]), axis=0) for a, b in runs])
-    value = np.nansum(means * counts, axis=0) / counts.sum(axis=0)
+    value = means[0].copy()  # the first standstill (see the module docstring)
     for k, wheel in enumerate(WHEELS):
         if not np.isfinite(value[k]) or value[k] <= 0:
             raise InputError(
@@ -139,7 +143,7 @@ def flat_road_loads(
     that no plane contains move load diagonally (``F = F_flat + H(0) w``, ``H(0)`` the static
     road-to-load gain of the model, which is blind to heave, pitch and roll of the road plane).
     The vehicle file's static loads are those of a flat road, so the warp at each standstill is
-    removed before the runs are averaged.
+    removed; the static loads are the first standstill's (see the module docstring).
 
     Parameters
     ----------
@@ -158,9 +162,8 @@ def flat_road_loads(
     warp = run_height_m @ np.asarray(static_gain, dtype=float).T  # (runs, 4)
     if usable is not None:
         warp = warp * np.asarray(usable, dtype=float)[:, None]
-    counts = np.array([b - a for a, b in static.runs], dtype=float)
     flat = static.run_load_N - warp
-    value = (flat * counts[:, None]).sum(axis=0) / counts.sum()
+    value = flat[0].copy()
     correction = static.wheel_load_N - value
     return StaticLoads(
         value,
