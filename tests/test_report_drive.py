@@ -329,3 +329,50 @@ def test_an_identified_vehicle_gets_its_own_simulated_dlc_column():
     assert again["peak simulated [kN]"].iloc[0] == pytest.approx(
         alone["peak simulated [kN]"].iloc[0] + 1.0
     )
+
+
+def test_the_page_shows_the_identified_car_beside_the_nominal_one(monkeypatch):
+    import dataclasses
+    import io
+
+    from pipeline.report import figures
+    from pipeline.report.drive import build_drive_report
+
+    monkeypatch.setattr(figures, "png_bytes", lambda figure, dpi=150: b"\x89PNG")
+    tables = _drive_tables()
+    nominal = tables.comparison.assign(vehicle="nominal")
+    identified = nominal.assign(bias_pct=0.1, vehicle="identified")
+    leaf = {
+        "value": 1400.0,
+        "sd": 5.0,
+        "identifiable": True,
+        "nominal": 1250.0,
+        "interval_95": [1390.2, 1409.8],
+        "source": "static",
+        "interval_method": "delta",
+        "reason": "",
+    }
+    tables = dataclasses.replace(
+        tables,
+        comparison=pd.concat([nominal, identified], ignore_index=True),
+        identification={
+            "method": "frequency",
+            "tyre_model": "line_static",
+            "train_sections": [0],
+            "vehicle": {"sprung_mass_kg": leaf, "axles": {}},
+            "validation": {
+                "sections": [1],
+                "dlc_relative_error": {"identified": 0.02, "nominal": 0.2},
+                "nrmse": {"identified": 0.2, "nominal": 0.9},
+            },
+        },
+    )
+    page, files = build_drive_report(tables, "full_car", "point")
+    top = page[: page.index('id="contents"')]
+    assert top.index("DLC simulated, identified") < top.index("DLC simulated, nominal")
+    assert "the identified car carries the measured static loads" in top
+    cars = page[page.index('id="vehicles"') :]
+    assert "sprung_mass_kg" in cars[:6000] and "1390" in cars[:6000]
+    assert "2.0 % identified vs 20.0 % nominal" in cars[:3000]
+    behind = pd.read_parquet(io.BytesIO(files["data/comparison.parquet"]))
+    assert set(behind["vehicle"]) == {"nominal", "identified"}

@@ -848,7 +848,10 @@ def build_drive_report(
         page.raw(provenance_html(tables.provenance))
     else:
         page.paragraph("Not recorded.", "note")
-    page.files |= _tables_behind(chosen, sections)
+    # the data behind the tables: every car's rows
+    page.files |= _tables_behind(
+        reference_rows(comparison, model, tyre_model, ALL_VEHICLES), sections
+    )
     header = summary_header(tables, summary, rollup, settings, model, tyre_model)
     page.raw(
         '<p class="note">Tables as data: '
