@@ -685,11 +685,13 @@ def identify(
     if not usable.all():
         notes.append(
             f"{int((~usable).sum())} standstill(s) with a wheel beyond the measured profile: "
-            "its warp is removed with the profile's end heights held there"
+            "its warp is not removed (the road under that wheel is unknown)"
         )
-    # removing the warp with the held end heights is still closer than not removing it (an
-    # on-car record, class C: largest wheel error 1.1 % against 1.5 % uncorrected)
-    static = flat_road_loads(static, gain, heights)
+    # an on-car record does not reach under the rear wheels at the first standstill: the
+    # profile's end heights held there are a guess, and removing the warp they give was worse
+    # than leaving it (synthetic class C on-car drive: largest wheel error 0.49 % against
+    # 0.26 %)
+    static = flat_road_loads(static, gain, heights, usable)
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
