@@ -85,6 +85,7 @@ simulation:
   models: [quarter_car, full_car]
   tyre_models: [point, line_static, line_chord, cam]   # also: line_arc, band
   texture_rms_m: 0.0005            # assumed macro-texture for the tyre-dispersion table (m)
+  vehicles: [nominal, identified]  # cars simulated: the vehicle file, the identify stage's car
 
 comparison:
   sn_slope: 4.0                    # S-N exponent m of the Miner damage (4: road-stress law)
@@ -104,6 +105,9 @@ identification:                    # the car identified from its own drive (iden
   smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
   estimate_tyre_damping: false     # confounded with the gauges' phase (hysteresis): file value
   min_train_s: 30.0                # less driving to fit on: nothing dynamic is estimated
+  jackknife_blocks: 8              # blocks of the training sections for the jackknife variance (0: off)
+  min_block_s: 10.0                # shortest jackknife block, s
+  load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)
