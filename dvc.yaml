@@ -142,8 +142,11 @@ stages:
       - pipeline/__init__.py
       - pipeline/analysis/matched.py
       - pipeline/errors.py
+      - pipeline/ingestion/__init__.py
+      - pipeline/ingestion/preprocess.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
+      - pipeline/io/erd.py
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
@@ -154,10 +157,12 @@ stages:
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/alignment.py
+      - pipeline/segmentation/distance.py
       - pipeline/segmentation/distance_map.py
       - pipeline/segmentation/drive_alignment.py
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
+      - pipeline/stages/ingest.py
       - pipeline/stages/segment.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
@@ -226,34 +231,6 @@ stages:
     outs:
       - processed/identification:
           persist: true
-  roughness:
-    cmd: python -m pipeline stage roughness
-    deps:
-      - processed/profile
-      - processed/sections
-      - processed/alignment
-      - pipeline/__init__.py
-      - pipeline/errors.py
-      - pipeline/io/atomic.py
-      - pipeline/io/parquet.py
-      - pipeline/paths.py
-      - pipeline/road/iri.py
-      - pipeline/road/psd.py
-      - pipeline/road/roughness.py
-      - pipeline/road/statistics.py
-      - pipeline/schema.py
-      - pipeline/segmentation/__init__.py
-      - pipeline/segmentation/distance_map.py
-      - pipeline/stages/__init__.py
-      - pipeline/stages/roughness.py
-    params:
-      - drives
-      - roughness
-    outs:
-      - processed/roughness:
-          persist: true
-      - processed/roughness_intervals:
-          persist: true
   road_estimate:
     cmd: python -m pipeline stage road_estimate
     deps:
@@ -303,6 +280,41 @@ stages:
       - processed/road_estimate_intervals:
           persist: true
       - processed/quality/road_estimate:
+          persist: true
+  roughness:
+    cmd: python -m pipeline stage roughness
+    deps:
+      - processed/profile
+      - processed/sections
+      - processed/alignment
+      - processed/road_estimate_roughness
+      - processed/road_estimate_intervals
+      - raw/drives
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
+      - pipeline/paths.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
+      - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/roughness.py
+    params:
+      - drives
+      - roughness
+    outs:
+      - processed/roughness:
+          persist: true
+      - processed/roughness_intervals:
           persist: true
   simulate:
     cmd: python -m pipeline stage simulate
@@ -367,8 +379,10 @@ stages:
       - raw/vehicles
       - pipeline/__init__.py
       - pipeline/analysis/compare.py
+      - pipeline/analysis/matched.py
       - pipeline/analysis/rainflow.py
       - pipeline/analysis/statistics.py
+      - pipeline/analysis/tyre_effects.py
       - pipeline/errors.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
@@ -378,14 +392,27 @@ stages:
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/quality.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/compare.py
+      - pipeline/stages/simulate.py
+      - pipeline/synth/road.py
       - pipeline/vehicle/__init__.py
+      - pipeline/vehicle/full_car.py
+      - pipeline/vehicle/integrate.py
       - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/tyre.py
+      - pipeline/vehicle/tyre_stats.py
     params:
       - drives
       - comparison
@@ -408,6 +435,7 @@ stages:
       - processed/alignment
       - processed/roughness
       - processed/roughness_intervals
+      - processed/road_estimate
       - processed/simulated
       - processed/comparison
       - processed/calibration
@@ -445,6 +473,11 @@ stages:
       - pipeline/report/figures.py
       - pipeline/report/html.py
       - pipeline/report/provenance.py
+      - pipeline/report/road.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py

@@ -127,12 +127,6 @@ STAGES: tuple[Stage, ...] = (
         params=("drives", "identification"),
     ),
     Stage(
-        "roughness",
-        deps=("processed/profile", "processed/sections", "processed/alignment"),
-        outs=(Out("processed/roughness"), Out("processed/roughness_intervals")),
-        params=("drives", "roughness"),
-    ),
-    Stage(
         "road_estimate",
         deps=(
             "processed/signals",
@@ -151,6 +145,19 @@ STAGES: tuple[Stage, ...] = (
             Out(_QUALITY + "road_estimate"),
         ),
         params=("drives", "road_estimate"),
+    ),
+    Stage(
+        "roughness",
+        deps=(
+            "processed/profile",
+            "processed/sections",
+            "processed/alignment",
+            "processed/road_estimate_roughness",
+            "processed/road_estimate_intervals",
+            "raw/drives",
+        ),
+        outs=(Out("processed/roughness"), Out("processed/roughness_intervals")),
+        params=("drives", "roughness"),
     ),
     Stage(
         "simulate",
@@ -201,6 +208,7 @@ STAGES: tuple[Stage, ...] = (
             "processed/alignment",
             "processed/roughness",
             "processed/roughness_intervals",
+            "processed/road_estimate",
             "processed/simulated",
             "processed/comparison",
             "processed/calibration",

@@ -244,7 +244,12 @@ def comparison_table(
     simulated_static_N = dict(simulated_static_N or {})
     time = smoothed[schema.TIME].to_numpy()
     rate = 1.0 / float(np.median(np.diff(time)))
-    iri = roughness.pivot_table(index="section_id", columns="track", values="iri_m_per_km")
+    from pipeline.road.roughness import measured_rows
+
+    # the survey's (or on-car sensors') IRI only: the estimated rows beside them never mix in
+    iri = measured_rows(roughness).pivot_table(
+        index="section_id", columns="track", values="iri_m_per_km"
+    )
     measured_all = {w: smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS}
     measured_stats: dict[tuple[int, str], dict[str, float]] = {}  # the same for every model
     if inclusion is None:

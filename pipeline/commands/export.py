@@ -155,7 +155,9 @@ def run(args: argparse.Namespace) -> int:
         if args.output
         else (paths.root / "exports" / f"{drive_id}_loads{EXTENSIONS[args.format]}")
     )
-    sources = ", ".join(sorted({meta.strain.file.name, meta.speed.file.name, meta.road.file.name}))
+    files = {meta.strain.file.name, meta.speed.file.name}
+    files |= {meta.road.file.name} if meta.road is not None else set()
+    sources = ", ".join(sorted(files))
     comment = (
         f"drive {drive_id}, vehicle {meta.vehicle_id}, date {meta.date.isoformat()}; "
         f"wheel loads calibrated (stage loads) and Kalman-smoothed (stage smooth) by "

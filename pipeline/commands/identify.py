@@ -54,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
 def summary_text(payload: dict) -> str:
     """A few lines for people: tyre model, each parameter with its interval, validation."""
+    if payload.get("identified") is False:  # a drive without road input
+        return f"drive {payload['drive_id']}: {payload['reason']}"
     lines = [f"drive {payload['drive_id']}: tyre model {payload['tyre_model']}"]
 
     def leaf(name, e):

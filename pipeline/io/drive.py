@@ -35,6 +35,11 @@ header_line, units_line, data_line, comment, encoding). A channel is a name or a
 ``{name, gain, offset, sign}``: the value used is ``sign * (gain * x + offset)`` in the
 declared unit.
 
+``road`` may be left out: a drive without any road input. Its roughness then comes from the
+road estimated from its own wheel loads (stage ``road_estimate``, source ``estimated``), and the
+simulation and comparison are skipped (a simulation over a road estimated from the same loads
+would be circular).
+
 The design's example used ``road`` both for the road's name and for its source; the name is
 ``road_name`` here so that the YAML has no duplicate key.
 """
@@ -118,7 +123,9 @@ class DriveMeta:
     source: Path
     strain: StrainSource
     speed: SpeedSource
-    road: RoadSource
+    #: None: the drive has no road input (no survey, no on-car sensors); its roughness is the
+    #: road_estimate stage's, and nothing is simulated over it (that road came from the loads)
+    road: RoadSource | None
     payload_kg: float = 0.0
 
 
@@ -369,7 +376,9 @@ def read_drive_yaml(
     """
     reader = _Reader(source, folder)
     data = read_yaml(source)
-    data = reader.mapping(data, "", _TOP_KEYS, _TOP_KEYS - {"road_name", "payload_kg", "guessed"})
+    data = reader.mapping(
+        data, "", _TOP_KEYS, _TOP_KEYS - {"road_name", "payload_kg", "guessed", "road"}
+    )
     _check_guessed(reader, data.get("guessed"))
     if str(data["drive_id"]) != drive_id:
         raise InputError(
@@ -400,7 +409,11 @@ def read_drive_yaml(
         data["strain"], "strain", _STRAIN_KEYS, {"file", "unit", "channels", "gauges"}
     )
     speed = reader.mapping(data["speed"], "speed", _SPEED_KEYS, {"file"})
-    road = reader.mapping(data["road"], "road", _ROAD_KEYS, {"file", "unit", "tracks"})
+    road = (
+        reader.mapping(data["road"], "road", _ROAD_KEYS, {"file", "unit", "tracks"})
+        if data.get("road") is not None
+        else None
+    )
 
     gauges = reader.names(strain["gauges"], "strain.gauges", WHEELS)
     for wheel, gauge in gauges.items():
@@ -428,7 +441,7 @@ def read_drive_yaml(
             gauges=gauges,
         ),
         speed=_speed_source(reader, paths, drive_id, speed),
-        road=_road_source(reader, paths, drive_id, road),
+        road=_road_source(reader, paths, drive_id, road) if road is not None else None,
         payload_kg=payload,
     )
 

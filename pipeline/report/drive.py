@@ -26,11 +26,19 @@ from pipeline.config import ReportSettings
 from pipeline.report import figures
 from pipeline.report.html import EMPTY, Page, anchor, esc, table_html, to_display_units
 from pipeline.report.provenance import Provenance, provenance_html, provenance_line
+from pipeline.report.road import NO_ROAD_TEXT, add_road_estimate, estimate_label
+from pipeline.road.roughness import measured_rows, preferred_rows
 from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.sections import section_inclusion
 
 #: Below this peak correlation the profile alignment is reported as not found.
 WEAK_ALIGNMENT = 0.5
+#: Why a drive without road input has no comparison (its road was estimated from its loads).
+NOT_COMPARED_TEXT = (
+    "Not simulated, nothing compared: the drive has no road input, and a simulation over the "
+    "road estimated from the same wheel loads would only give those loads back (circular). "
+    "The road section shows the estimate."
+)
 #: Nominal vehicle of a comparison table with a ``vehicle`` column (nominal | identified).
 NOMINAL_VEHICLE = "nominal"
 
@@ -60,6 +68,8 @@ class DriveTables:
     provenance: Provenance | None = None
     #: page name -> relative URL (fleet, calibration)
     links: dict[str, str] = field(default_factory=dict)
+    #: the road estimated from the wheel loads (processed/road_estimate)
+    road_estimate: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def calibration_table(calibrations: dict[str, CalibrationFit]) -> pd.DataFrame:
@@ -89,7 +99,10 @@ def reference_rows(
     comparison: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = NOMINAL_VEHICLE
 ) -> pd.DataFrame:
     """Rows of one (model, tyre model) and, when the table has a ``vehicle`` column, of one
-    vehicle (default the nominal one; ``None``: every vehicle)."""
+    vehicle (default the nominal one; ``None``: every vehicle). A comparison without rows
+    (a drive without road input is not simulated) is returned as it is."""
+    if "model" not in comparison:
+        return comparison
     keep = (comparison["model"] == model) & (comparison["tyre_model"] == tyre_model)
     if vehicle is not None and "vehicle" in comparison:
         keep &= comparison["vehicle"] == vehicle
@@ -145,12 +158,15 @@ def speed_class_summary(
     samples with no load (measured: load <= 0; simulated: the model's airborne flag).
     """
     rows = reference_rows(comparison, model, tyre_model, vehicle=None)
+    if rows.empty:
+        return pd.DataFrame()
     rows = rows[rows["steady"].astype(bool) & included_mask(rows)]
     vehicles = (
         sorted(rows["vehicle"].unique(), key=lambda v: v != NOMINAL_VEHICLE)
         if ("vehicle" in rows)
         else [None]
     )
+    roughness = measured_rows(roughness)  # the road the simulation drove, never the estimate
     mean_iri = roughness[roughness["track"] == "mean"].set_index("section_id")["iri_m_per_km"]
     out = []
     for speed, group in rows.groupby("nominal_speed_kmh", sort=True):
@@ -275,6 +291,8 @@ def summary_header(
         table_html(summary, digits=3, css_class="summary", rename=False)
         if len(summary)
         else '<p class="warn">No steady included section: nothing to compare.</p>'
+        if len(tables.profile)
+        else f'<p class="warn">{esc(NOT_COMPARED_TEXT)} <a href="#road-estimate">Estimate</a>.</p>'
     )
     note = (
         '<p class="note">Steady included sections, all four wheels. DLC = standard deviation '
@@ -549,7 +567,9 @@ def build_drive_report(
     page.heading("Loads")
     distance = tables.signals[schema.DISTANCE].to_numpy()
     speed = tables.signals[schema.SPEED].to_numpy()
-    intervals = included_intervals(tables.roughness_intervals, sections)
+    # one source of roughness: the measured road's, or the estimate's when there is none
+    roughness = preferred_rows(tables.roughness)
+    intervals = included_intervals(preferred_rows(tables.roughness_intervals), sections)
     if len(distance) == len(tables.smoothed):
         # loads of excluded sections are left out (NaN), their speed is shown
         only_in = tables.smoothed[[schema.load(w) for w in schema.WHEELS]].where(
@@ -626,31 +646,50 @@ def build_drive_report(
 
     # road -------------------------------------------------------------------------------
     page.heading("Road")
-    add_alignment(page, add, tables.alignment)
-    add(
-        "profile.png",
-        figures.profile_figure(tables.profile, tables.sections),
-        "Road profile of the left and right wheel tracks",
-        figures.envelope_frame(
-            tables.profile[schema.DISTANCE].to_numpy(),
-            {schema.height(t): tables.profile[schema.height(t)].to_numpy() for t in schema.TRACKS},
-            schema.DISTANCE,
-        ),
-    )
-    rough = tables.roughness[tables.roughness["section_id"].isin(keep)]
+    if len(tables.profile):
+        add_alignment(page, add, tables.alignment)
+        add(
+            "profile.png",
+            figures.profile_figure(tables.profile, tables.sections),
+            "Road profile of the left and right wheel tracks",
+            figures.envelope_frame(
+                tables.profile[schema.DISTANCE].to_numpy(),
+                {
+                    schema.height(t): tables.profile[schema.height(t)].to_numpy()
+                    for t in schema.TRACKS
+                },
+                schema.DISTANCE,
+            ),
+        )
+    else:
+        page.paragraph(NO_ROAD_TEXT, "warn")
+    rough = roughness[roughness["section_id"].isin(keep)]
+    label = estimate_label(rough)
     add(
         "roughness.png",
         figures.roughness_figure(intervals, rough),
-        "IRI per 100 m interval and per section along the drive, included sections",
+        f"IRI per 100 m interval and per section along the drive, included sections{label}",
         intervals,
     )
-    page.table(to_display_units(rough))
+    page.table(to_display_units(rough[[c for c in ROUGHNESS_SHOWN if c in rough]]))
+    add_road_estimate(
+        page,
+        add,
+        tables.road_estimate,
+        tables.roughness,
+        keep,
+        int(detail["section_id"]) if detail is not None else None,
+    )
 
     # comparison -------------------------------------------------------------------------
     page.heading("Comparison")
+    simulated = "model" in comparison  # a drive without road input is not simulated
     page.paragraph(
         f"Reference model {model} with {tyre_model} tyre contact, over the included "
         "sections. Loads in kN; DLC over the vehicle file's static wheel load for both."
+        if simulated
+        else NOT_COMPARED_TEXT,
+        "" if simulated else "warn",
     )
     page.heading("Sections", level=3)
     page.table(section_table(sections[sections["included"]], chosen_in))
@@ -674,7 +713,7 @@ def build_drive_report(
             "warn" if abs(mismatch) > settings.max_static_mismatch_pct else "",
         )
     page.table(to_display_units(chosen_in[[c for c in AGREEMENT_COLUMNS if c in chosen_in]]))
-    steady_rows = chosen_in[chosen_in["steady"].astype(bool)]
+    steady_rows = chosen_in[chosen_in["steady"].astype(bool)] if simulated else chosen_in
     if len(steady_rows):
         add(
             "dlc_speed.png",
@@ -748,7 +787,10 @@ def build_drive_report(
     else:
         page.paragraph(f"No simulation of {model} / {tyre_model} for this drive.", "warn")
     page.heading("Statistics", level=3)
-    add_statistics(page, comparison, model, tyre_model)
+    if simulated:
+        add_statistics(page, comparison, model, tyre_model)
+    else:
+        page.paragraph(NOT_COMPARED_TEXT, "warn")
 
     # durability -------------------------------------------------------------------------
     page.heading("Durability")
@@ -841,6 +883,25 @@ def section_table(sections: pd.DataFrame, chosen: pd.DataFrame) -> pd.DataFrame:
         out["measured_min_N"] = out["section_id"].map(grouped["measured_min_N"].min())
     return to_display_units(out)
 
+
+#: Columns of the roughness table shown in the road section (the estimate's own columns are in
+#: its subsection).
+ROUGHNESS_SHOWN = [
+    "section_id",
+    "track",
+    "source",
+    "start_m",
+    "end_m",
+    "iri_m_per_km",
+    "iri_low_m_per_km",
+    "iri_high_m_per_km",
+    "rms_height_m",
+    "gd_n0_m3",
+    "waviness",
+    "iso8608_class",
+    "dominant_wavelength_m",
+    "correlation_length_m",
+]
 
 LOAD_COLUMNS = [
     "section_id",

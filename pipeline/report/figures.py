@@ -623,3 +623,107 @@ def dlc_speed_figure(rows: pd.DataFrame) -> Figure:
     ax.set_title("Dynamic load coefficient per steady included section")
     ax.legend(fontsize=7, ncol=2)
     return figure
+
+
+# the road estimated from the wheel loads (pipeline.report.road) -------------------------------
+def road_estimate_profile_figure(rows: pd.DataFrame, reference: dict[str, str] | None) -> Figure:
+    """The estimated profile of each track over a stretch with its 95 % band (the smoother's
+    sd), and the drive's own profile in the same band (``reference``: track -> column)."""
+    figure, axes = new_figure(10, 5, rows=2)
+    x = rows[schema.DISTANCE].to_numpy()
+    for ax, track in zip(axes, schema.TRACKS, strict=True):
+        h = rows[schema.height(track)].to_numpy() * 1e3
+        sd = rows[f"{track}_height_sd_m"].to_numpy() * 1e3
+        ax.fill_between(x, h - 1.96 * sd, h + 1.96 * sd, color=TRACK_COLOURS[track], alpha=0.2)
+        ax.plot(x, h, lw=1.0, color=TRACK_COLOURS[track], label=f"{track}, estimated (95 %)")
+        if reference is not None:
+            ax.plot(x, rows[reference[track]].to_numpy() * 1e3, lw=0.8, color="k", label="profile")
+        ax.set_ylabel("height [mm]")
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
+    axes[-1].set_xlabel("drive distance [m]")
+    axes[0].set_title("Road estimated from the wheel loads, in its recoverable band")
+    return figure
+
+
+def road_estimate_psd_figure(psds: pd.DataFrame, shortest_m: float, longest_m: float) -> Figure:
+    """Displacement PSD of the estimated profile (and of the drive's profile in the same
+    band) per track, the band's edges marked."""
+    figure, axes = new_figure(10, 4, rows=1)
+    ax = axes[0]
+    for track in schema.TRACKS:
+        rows = psds[psds["track"] == track]
+        n = rows["frequency_cycles_per_m"].to_numpy()
+        ok = n > 0
+        ax.loglog(
+            n[ok],
+            rows["estimate_psd_m3"].to_numpy()[ok] * 1e6,
+            color=TRACK_COLOURS[track],
+            lw=1.0,
+            label=f"{track}, estimated",
+        )
+        if "reference_psd_m3" in rows:
+            ax.loglog(
+                n[ok],
+                rows["reference_psd_m3"].to_numpy()[ok] * 1e6,
+                color=TRACK_COLOURS[track],
+                lw=0.8,
+                ls="--",
+                label=f"{track}, profile",
+            )
+    for edge in (1.0 / longest_m, 1.0 / shortest_m):
+        ax.axvline(edge, color="0.4", lw=0.8, ls=":")
+    ax.set_xlabel("spatial frequency [cycles/m] (dotted: the recoverable band)")
+    ax.set_ylabel("Gd(n) [10^-6 m³]")
+    ax.set_title("Displacement PSD, estimated from the wheel loads")
+    ax.legend(loc="lower left", fontsize=7, ncol=2)
+    return figure
+
+
+def road_estimate_iri_figure(table: pd.DataFrame) -> Figure:
+    """IRI per section and track: the estimate with its 95 % interval, and the drive's
+    profile's IRI in the same band and over the full band where it has one."""
+    figure, axes = new_figure(10, 4, rows=1)
+    ax = axes[0]
+    shift = {"left": -0.15, "right": 0.15}
+    for track in schema.TRACKS:
+        rows = table[table["track"] == track]
+        position = rows[schema.SECTION_ID].to_numpy(dtype=float) + shift[track]
+        value = rows["iri_estimated_m_per_km"].to_numpy()
+        low = value - rows["iri_low_m_per_km"].to_numpy()
+        high = rows["iri_high_m_per_km"].to_numpy() - value
+        ax.errorbar(
+            position,
+            value,
+            yerr=np.vstack([low, high]),
+            fmt="o",
+            ms=4,
+            capsize=3,
+            color=TRACK_COLOURS[track],
+            label=f"{track}, estimated (95 %)",
+        )
+        if "iri_reference_in_band_m_per_km" in rows:
+            ax.plot(
+                position,
+                rows["iri_reference_in_band_m_per_km"].to_numpy(),
+                "k_",
+                ms=12,
+                mew=1.5,
+                label=f"{track}, profile in the band" if track == "left" else None,
+            )
+            ax.plot(
+                position,
+                rows["iri_reference_full_band_m_per_km"].to_numpy(),
+                "x",
+                color="0.4",
+                label=f"{track}, profile, full band" if track == "left" else None,
+            )
+    ids = sorted({int(s) for s in table[schema.SECTION_ID]})
+    ax.set_xticks(ids)
+    ax.set_xticklabels([f"S{s}" for s in ids])
+    ax.set_xlabel("section")
+    ax.set_ylabel("IRI [m/km]")
+    top = np.nanmax(table["iri_high_m_per_km"].to_numpy(dtype=float), initial=1.0)
+    ax.set_ylim(0, 1.3 * top)
+    ax.set_title("IRI per section, estimated from the wheel loads")
+    ax.legend(loc="upper left", fontsize=7, ncol=3)
+    return figure

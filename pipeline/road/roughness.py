@@ -50,8 +50,46 @@ ROUGHNESS_COLUMNS: tuple[str, ...] = (
     "correlation_length_m",
 )
 INTERVAL_COLUMNS: tuple[str, ...] = ("start_m", "end_m", "track", "iri_m_per_km")
+#: Column of the roughness tables naming where a row's road came from.
+SOURCE = "source"
+#: ``survey``: a profiler's survey; ``onboard``: height sensors on the car; ``estimated``: the
+#: road estimated from the car's own wheel loads (stage ``road_estimate``).
+SURVEY, ONBOARD, ESTIMATED = "survey", "onboard", "estimated"
+SOURCES: tuple[str, ...] = (SURVEY, ONBOARD, ESTIMATED)
+#: The sources that measured the road.
+MEASURED_SOURCES: tuple[str, ...] = (SURVEY, ONBOARD)
 MEAN_TRACK = "mean"
 MIN_STATISTICS_POINTS = 8
+
+
+def road_source(axis_is_time: bool) -> str:
+    """``onboard`` for heights on the car's time axis, else ``survey``."""
+    return ONBOARD if axis_is_time else SURVEY
+
+
+def measured_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a roughness table whose road was measured (survey or on-car sensors).
+
+    A table without a ``source`` column is all measured (the roughness tables before the
+    estimate joined them).
+    """
+    if SOURCE not in table.columns:
+        return table
+    return table[table[SOURCE].isin(MEASURED_SOURCES)]
+
+
+def estimated_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a roughness table estimated from the wheel loads."""
+    if SOURCE not in table.columns:
+        return table.head(0)
+    return table[table[SOURCE] == ESTIMATED]
+
+
+def preferred_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """The measured rows when there are any, else the estimated ones (a drive without road
+    input): one source, never a mix. Check ``source`` to say which it is."""
+    measured = measured_rows(table)
+    return measured if len(measured) else estimated_rows(table)
 
 
 def _tracks(profile: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -107,11 +107,29 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
     return section_inclusion(sections, coverage, config.report.min_road_coverage)
 
 
+# --- a drive without road input (issue 21) ---------------------------------------------------
+def skip_drive(paths: Paths, drive_id: str) -> None:
+    """A drive without road input: a comparison table without rows and metrics that say why
+    (nothing was simulated, see :data:`pipeline.stages.simulate.NOT_SIMULATED`)."""
+    from pipeline.stages.simulate import NOT_SIMULATED
+
+    write_table(
+        paths.table("comparison", drive_id),
+        pd.DataFrame({"section_id": pd.Series([], dtype="int64")}),
+    )
+    write_json(paths.metrics(drive_id), {"drive_id": drive_id, "skipped": NOT_SIMULATED})
+
+
+# ----------------------------------------------------------------------------------------------
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``compare`` for one drive."""
     settings = config.comparison
     durability = durability_settings(settings, str(paths.params))
-    vehicle = read_vehicle(paths, read_drive_meta(paths, drive_id).vehicle_id)
+    meta = read_drive_meta(paths, drive_id)
+    if meta.road is None:
+        skip_drive(paths, drive_id)
+        return
+    vehicle = read_vehicle(paths, meta.vehicle_id)
     quality_path = paths.quality("loads", drive_id)
     measured_static = (
         measured_static_loads(read_table(quality_path)) if quality_path.is_file() else {}

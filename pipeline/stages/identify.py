@@ -53,6 +53,18 @@ def drive_data(paths: Paths, drive_id: str, loads: str = "smoothed") -> DriveDat
     )
 
 
+#: Why a drive without road input is not identified.
+NOT_IDENTIFIED = (
+    "not identified: the drive has no road input, and the car's response is identified from "
+    "the road it drove; the road_estimate stage uses the nominal vehicle file"
+)
+
+
+def not_identified(drive_id: str) -> dict:
+    """The identification record of a drive without road input (no vehicle YAML beside it)."""
+    return {"drive_id": drive_id, "identified": False, "reason": NOT_IDENTIFIED}
+
+
 def identify_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> Identification:
     """Identify one drive's car (reads, computes, writes nothing)."""
     meta = read_drive_meta(paths, drive_id)
@@ -63,6 +75,12 @@ def identify_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> Ident
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``identify`` for one drive."""
+    # --- a drive without road input (issue 21): nothing to identify the dynamics against
+    if read_drive_meta(paths, drive_id).road is None:
+        write_json(paths.identification_json(drive_id), not_identified(drive_id))
+        paths.identification_yaml(drive_id).unlink(missing_ok=True)
+        return
+    # ---
     result = identify_drive(config, paths, drive_id)
     write_json(paths.identification_json(drive_id), to_json(result, drive_id))
     write_text(

@@ -3,7 +3,8 @@
 Each source (strain, speed, road) is read through :mod:`pipeline.io.sources` (CSV, Parquet,
 MDF, TDMS; ERD for a road), its channels corrected by their gain/offset/sign and converted to
 SI, its times put on the strain logger's clock (epoch times referred to the strain record's
-first sample, then ``time_offset_s`` added), and checked for physical plausibility.
+first sample, then ``time_offset_s`` added), and checked for physical plausibility. A drive
+without ``road`` gets a profile without rows (:func:`no_profile`) and a flagged quality row.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pipeline.io.erd import read_erd
 from pipeline.io.parquet import write_table
 from pipeline.io.sources import SourceSpec, check_unit, read_source
 from pipeline.paths import Paths
-from pipeline.quality import quality_frame
+from pipeline.quality import QualityRow, quality_frame
 
 PROFILE_INTERVAL_M = 0.1
 
@@ -277,8 +278,31 @@ def _read_road(meta: DriveMeta, reference):
     return axis, heights, data.rows, name
 
 
+#: Why a drive without ``road`` in its drive.yaml has an empty profile (the report, the
+#: quality table and the skipped stages say it).
+NO_ROAD = "no road input in drive.yaml (no survey, no on-car height sensors)"
+
+
+def no_profile() -> preprocess.ProfileResult:
+    """The profile of a drive without road input: no rows, the profile's columns.
+
+    Written (not left out) so that every stage reads the same tables; the stages that need a
+    road check ``DriveMeta.road`` and say why they do without it.
+    """
+    frame = pd.DataFrame(
+        {
+            schema.DISTANCE: np.array([], dtype=float),
+            **{schema.height(t): np.array([], dtype=float) for t in schema.TRACKS},
+        }
+    )
+    row = QualityRow("ingest", "road input", "road", "flagged", 0, 0, detail=NO_ROAD)
+    return preprocess.ProfileResult(frame, [row])
+
+
 def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFrame, reference):
     road = meta.road
+    if road is None:
+        return no_profile()
     axis, heights, rows, axis_name = _read_road(meta, reference)
     preprocess.check_time_axis(
         axis,

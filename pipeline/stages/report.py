@@ -86,6 +86,7 @@ def read_drive_tables(
             )
         },
         simulated=read_simulated(paths, drive_id, reference),
+        road_estimate=read_table(paths.table("road_estimate", drive_id)),
         quality=quality,
         calibrations=calibrations,
     )

@@ -6,7 +6,9 @@ comparison, the drive's own profile and alignment; the vehicle is the identified
 file, and every table says which (``vehicle_source``: identified | nominal).
 
 Writes ``processed/road_estimate/<drive>.parquet`` (the band-limited profile on a regular grid
-of drive distance with its sd per point), ``processed/road_estimate_roughness/<drive>.parquet``
+of drive distance with its sd per point, and where the drive has a road profile that profile
+band-limited the same way, ``reference_<track>_height_m``),
+``processed/road_estimate_roughness/<drive>.parquet``
 (per section and track: the roughness table's columns, ``source`` = estimated, the 95 %
 intervals and the recoverable band) and ``processed/road_estimate_intervals/<drive>.parquet``
 (IRI per ``interval_m`` with intervals). Where the drive has a road profile (survey or on-car
@@ -26,7 +28,12 @@ from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
-from pipeline.road.roughness import ROUGHNESS_COLUMNS, roughness_by_section
+from pipeline.road.roughness import (
+    ESTIMATED,
+    ROUGHNESS_COLUMNS,
+    road_source,
+    roughness_by_section,
+)
 from pipeline.road_estimate.estimate import (
     RoadEstimate,
     band_limit,
@@ -36,7 +43,12 @@ from pipeline.road_estimate.estimate import (
 from pipeline.segmentation.distance_map import DistanceMap
 
 STAGE = "road_estimate"
-SOURCE = "estimated"
+SOURCE = ESTIMATED
+
+
+def reference_height(track: str) -> str:
+    """Column of the road_estimate table holding the drive's own profile in the same band."""
+    return f"reference_{schema.height(track)}"
 
 
 def reference_profile(
@@ -141,13 +153,15 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         )
     # the drive's own road profile, in the same band, beside the estimate
     reference = "none"
-    if meta.road is not None and paths.table("profile", drive_id).is_file():
-        reference = "onboard" if meta.road.axis_is_time else "survey"
+    if meta.road is not None:
+        reference = road_source(meta.road.axis_is_time)
         heights = reference_profile(
             read_table(paths.table("profile", drive_id)),
             read_table(paths.table("alignment", drive_id)),
             estimate,
         )
+        for track in schema.TRACKS:
+            profile_frame[reference_height(track)] = heights[track]
         for frame in (by_section, by_interval):
             if len(frame):
                 values = _reference_iri(

@@ -1,5 +1,6 @@
 """Stage ``segment``: speed sections and the profile's distance map -> ``processed/sections``,
-``processed/alignment`` and the segment quality table."""
+``processed/alignment`` and the segment quality table. A drive without road input gets its
+sections from its distance and speed alone and an alignment table that says why there is none."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pipeline.quality import quality_frame
 from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.drive_alignment import STAGE, align_profile, alignment_quality
 from pipeline.segmentation.sections import split_sections
+from pipeline.stages.ingest import NO_ROAD
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
@@ -27,7 +29,10 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         signals[schema.SPEED].to_numpy(),
         config.segmentation,
     )
-    if meta.road.axis_is_time:
+    if meta.road is None:
+        # sections from the drive's distance and speed alone; nothing to align
+        found = DistanceMap.none(NO_ROAD)
+    elif meta.road.axis_is_time:
         found = DistanceMap.none("on-car heights: already in drive coordinates")
     elif not config.alignment.enabled:
         found = DistanceMap.none("alignment disabled in params")

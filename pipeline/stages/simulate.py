@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import pandas as pd
 
 from pipeline import schema
 from pipeline.analysis.matched import (
@@ -64,6 +65,34 @@ class SimulatedLoads(Mapping):
         return len(self._keys)
 
 
+# --- a drive without road input (issue 21) ---------------------------------------------------
+#: Why a drive without road input is not simulated.
+NOT_SIMULATED = (
+    "not simulated: the drive has no road input, and a simulation over the road estimated "
+    "from the same wheel loads would only return those loads (circular)"
+)
+
+
+def skip_drive(paths: Paths, drive_id: str) -> None:
+    """A drive without road input: ``simulated`` and ``tyre_effects`` without rows, and the
+    reason as a flagged quality row."""
+    columns = simulated_columns()
+    empty = pd.DataFrame({c: pd.Series([], dtype=_empty_dtype(c)) for c in columns})
+    write_table(paths.table("simulated", drive_id), empty)
+    write_table(paths.table("tyre_effects", drive_id), pd.DataFrame({"tyre_model": []}))
+    row = QualityRow(STAGE, "simulation skipped", "road", "flagged", 0, 0, detail=NOT_SIMULATED)
+    write_table(paths.quality(STAGE, drive_id), quality_frame([row]))
+
+
+def _empty_dtype(column: str) -> str:
+    if column in (schema.MODEL, schema.TYRE_MODEL):
+        return "object"
+    if column.endswith("_airborne"):
+        return "bool"
+    return "int64" if column == schema.SECTION_ID else "float64"
+
+
+# ----------------------------------------------------------------------------------------------
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``simulate`` for one drive.
 
@@ -71,6 +100,9 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     time (memory: one chunk, not the drive); the tyre-effects table reads the loads back.
     """
     meta = read_drive_meta(paths, drive_id)
+    if meta.road is None:
+        skip_drive(paths, drive_id)
+        return
     vehicle = read_vehicle(paths, meta.vehicle_id)
     signals = read_table(paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE])
     distance_map = DistanceMap.from_table(read_table(paths.table("alignment", drive_id)))
