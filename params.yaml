@@ -78,7 +78,7 @@ road_estimate:                     # road profile from the wheel loads (after se
   margin_s: 4.0                    # filter start-up margin either side of a section
   posterior_samples: 24            # draws per section for the intervals
   interval_m: 100.0
-  iri_systematic_relative_sd: 0.01 # IRI uncertainty the posterior cannot see (car, tyre, gauge)
+  iri_systematic_floor_relative_sd: 0.01 # least IRI error shared by both axles (beyond posterior)
   seed: 0
 
 simulation:

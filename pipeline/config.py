@@ -110,9 +110,12 @@ class RoadEstimateSettings:
     ``longest_wavelength_m`` bound the recoverable band, which a section may narrow further
     (contact patch, sampling, load noise: :func:`pipeline.road_estimate.estimate.recoverable_band`);
     ``min_snr`` sets the long-wave edge from the load noise. ``posterior_samples`` draws per
-    section give the intervals; ``iri_systematic_relative_sd`` is the relative standard
-    uncertainty of the IRI that the posterior cannot see (vehicle parameters, tyre contact
-    model, gauge gain), combined in quadrature with the draws' spread.
+    section give the intervals, combined in quadrature with the IRI's uncertainty that the
+    posterior cannot see (vehicle parameters, tyre contact, gauge gain, lift-off), estimated
+    from the disagreement of the front and rear wheels' own estimates
+    (:func:`pipeline.road_estimate.estimate.axle_allowance`); ``iri_systematic_floor_relative_sd``
+    is the least relative sd of the part both axles share, which that disagreement cannot see
+    (1 %: the RMS IRI error of the method on known-truth drives, 0.84 %, rounded up).
     """
 
     grid_interval_m: float = 0.05
@@ -123,7 +126,7 @@ class RoadEstimateSettings:
     margin_s: float = 4.0
     posterior_samples: int = 24
     interval_m: float = 100.0
-    iri_systematic_relative_sd: float = 0.01
+    iri_systematic_floor_relative_sd: float = 0.01
     seed: int = 0
 
 

@@ -191,17 +191,20 @@ def _compare(estimate, tables, true_heights):
             out[mine] = band_limit(h - h.mean(), GRID, band)[mine]
         limited[track] = out
 
+    runs = {}
+    for track, h in limited.items():
+        ok = np.isfinite(h)
+        runs[track] = iri(grid[ok], h[ok])  # one Golden Car run per track, as the estimate's
+
     def truth(frame):
-        values = []
-        for row in frame.itertuples():
-            if row.track == "mean":
-                values.append(np.nan)
-                continue
-            h = limited[row.track]
-            ok = np.isfinite(h)
-            run = iri(grid[ok], h[ok])
-            values.append(run.iri_in_ranges(np.array([row.start_m]), np.array([row.end_m]))[0])
-        return np.array(values)
+        values = np.full(len(frame), np.nan)
+        for track, run in runs.items():
+            mine = (frame["track"] == track).to_numpy()
+            values[mine] = run.iri_in_ranges(
+                frame["start_m"].to_numpy(dtype=float)[mine],
+                frame["end_m"].to_numpy(dtype=float)[mine],
+            )
+        return values
 
     out = []
     for frame in (by_section, by_interval):
@@ -243,7 +246,7 @@ def _synth_case(road_class, seed, speeds, noise_sd=20.0, gain_sd=0.005, truth_ra
         truth.time_s, truth.distance_m, truth.speed_mps, loads, sections, truth.vehicle, settings
     )
     tables = section_roughness(
-        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+        estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
     )
     heights = {
         t: np.interp(estimate.distance_m, truth.profile_distance_m, truth.profile_m[t])
@@ -459,7 +462,7 @@ def _independent_case(speeds, seed, dynamics):
     settings = RoadEstimateSettings()
     estimate = estimate_road(time, x, speed, loads, sections, vehicle, settings)
     tables = section_roughness(
-        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+        estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
     )
     true = {t: np.interp(estimate.distance_m, road_x, h) for t, h in heights.items()}
     (by_section, by_interval), limited = _compare(estimate, tables, true)
@@ -501,3 +504,38 @@ def test_bad_shapes_and_non_finite_loads_are_refused():
     loads[5, 1] = np.nan
     with pytest.raises(ValueError):
         estimate_road(time, time, time, loads, pd.DataFrame(), NOMINAL, RoadEstimateSettings())
+
+
+# ------------------------------------------------------------- the allowance from the axles
+def test_axle_allowance_recovers_independent_wheel_errors_and_keeps_the_floor():
+    from pipeline.road_estimate.estimate import axle_allowance, axle_disagreement
+
+    rng = np.random.default_rng(21)
+    u = 0.01  # each wheel's relative IRI error (sd)
+    k, per = 400, 20  # sections, intervals per section
+    true = rng.uniform(1.0, 8.0, (k, 2))
+    front = true * (1 + u * rng.standard_normal((k, 2)))
+    rear = true * (1 + u * rng.standard_normal((k, 2)))
+    d = axle_disagreement(front, rear)
+    assert abs(np.sqrt(np.mean(d**2) / 2) / u - 1) < 0.06
+    # intervals: a larger random error of their own (3 u per wheel)
+    section = np.repeat(np.arange(k), per)
+    true_i = np.repeat(true, per, axis=0)
+    d_i = axle_disagreement(
+        true_i * (1 + 3 * u * rng.standard_normal((k * per, 2))),
+        true_i * (1 + 3 * u * rng.standard_normal((k * per, 2))),
+    )
+    sd_s, sd_i = axle_allowance(d, d_i, section)
+    # per section: 1.5 u^2 (half of each wheel's, plus a shared part as large as one wheel's);
+    # the section's own two tracks or the drive's pool, whichever is larger
+    assert np.all(sd_s >= np.sqrt(1.5) * np.sqrt(np.mean(d**2) / 2) - 1e-12)
+    assert 0.9 < np.median(sd_s) / (np.sqrt(1.5) * u) < 1.6
+    # per interval: half of the interval's wheel error plus the section's shared part
+    expected_i = np.sqrt(0.5 * (3 * u) ** 2 + 1.5 * u**2)  # section part taken at its median
+    assert 0.8 < np.median(sd_i) / expected_i < 1.3
+    # the floor, and sections without a rear estimate
+    d[:5] = np.nan
+    sd_s, _ = axle_allowance(d * 0, d_i * 0, section, floor=0.004)
+    assert np.all(sd_s == 0.004)
+    sd_s, _ = axle_allowance(np.full((3, 2), np.nan), np.full((3, 2), np.nan), np.arange(3))
+    assert np.all(sd_s == 0.0)

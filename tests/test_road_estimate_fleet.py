@@ -43,10 +43,16 @@ def test_twenty_synthetic_drives_meet_the_goals():
     by_section, by_interval = pd.concat(sections), pd.concat(intervals)
     err_s, err_i, cover = _summary(by_section, by_interval)
     classes = (by_section["iso8608_class"] == by_section["road_class"]).mean()
+    allowance = by_section["iri_systematic_relative_sd"]
+    cover_i = (by_interval["iri_low_m_per_km"] <= by_interval["true_iri"]) & (
+        by_interval["true_iri"] <= by_interval["iri_high_m_per_km"]
+    )
     print(
         f"\nsections {len(by_section)}: max |IRI error| {err_s.max():.4f}, "
         f"mean {err_s.mean():.4f}; 100 m intervals {len(by_interval)}: max {err_i.max():.4f}, "
-        f"p95 {err_i.quantile(0.95):.4f}; coverage {cover.mean():.3f}; class {classes:.3f}; "
+        f"p95 {err_i.quantile(0.95):.4f}; coverage {cover.mean():.3f} (100 m "
+        f"{cover_i.mean():.3f}); allowance sd mean {allowance.mean():.4f} max "
+        f"{allowance.max():.4f}; class {classes:.3f}; "
         f"coherence min {min(coherence):.4f}"
     )
     assert err_s.max() < 0.10

@@ -62,6 +62,15 @@ SPEED_UNITS: dict[str, float] = {"m/s": 1.0, "km/h": 1 / 3.6, "mph": 0.44704}
 LENGTH_UNITS: dict[str, float] = {"m": 1.0, "mm": 1e-3, "ft": 0.3048, "in": 0.0254}
 TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
+#: Why a drive without ``road`` in its drive.yaml has an empty profile (the report, the
+#: quality table and the stages that need a road say it).
+NO_ROAD = "no road input in drive.yaml (no survey, no on-car height sensors)"
+#: Why a drive without road input is not simulated (nor compared).
+NOT_SIMULATED = (
+    "not simulated: the drive has no road input, and a simulation over the road estimated "
+    "from the same wheel loads would only return those loads (circular)"
+)
+
 #: Default smoothing window of a GPS track before its speed is taken, s.
 GPS_SMOOTHING_S = 3.0
 

@@ -41,6 +41,9 @@ DISPLAY_NAMES |= {
     "band_shortest_m": "band shortest [m]",
     "band_longest_m": "band longest [m]",
     "vehicle_source": "vehicle",
+    "iri_front_m_per_km": "IRI front wheel [m/km]",
+    "iri_rear_m_per_km": "IRI rear wheel [m/km]",
+    "allowance_sd_pct": "allowance sd [%]",
 }
 
 NO_ROAD_TEXT = (
@@ -122,6 +125,10 @@ def iri_table(roughness: pd.DataFrame, keep: set[int]) -> pd.DataFrame:
         out["iso8608_class_reference"] = (
             measured["iso8608_class"].reindex(key).to_numpy() if len(measured) else None
         )
+    if "iri_front_m_per_km" in est:
+        out["iri_front_m_per_km"] = est["iri_front_m_per_km"]
+        out["iri_rear_m_per_km"] = est["iri_rear_m_per_km"]
+        out["allowance_sd_pct"] = 100.0 * est["iri_systematic_relative_sd"]
     out["iso8608_class_estimated"] = est["iso8608_class"]
     out["gd_n0_m3"] = est["gd_n0_m3"]
     out["band_shortest_m"] = est["band_shortest_m"]
@@ -154,10 +161,14 @@ def add_road_estimate(
         "wheelbase apart, kept to the band the loads carry (band per section in the table; "
         "waves outside it are in neither the estimate nor its comparison). "
         + (
-            "The drive's own profile is shown in the same band: the only fair comparison."
+            "The drive's own profile is shown in the same band: the only fair comparison. "
             if has_reference
-            else "This is an estimate: the drive has no measured road to check it against."
+            else "This is an estimate: the drive has no measured road to check it against. "
         )
+        + "The 95 % interval combines the posterior's spread with an allowance for what it "
+        "cannot see (vehicle parameters, gauge gains, lift-off): each track's road is "
+        "estimated by its front and by its rear wheel on their own, and their disagreement "
+        "sets the allowance (what the axles share taken as large as one wheel's own error)."
     )
     if detail_section is None or detail_section not in set(table[schema.SECTION_ID]):
         detail_section = int(table[schema.SECTION_ID].iloc[0])

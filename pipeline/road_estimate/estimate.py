@@ -32,7 +32,8 @@ along the road); a section with too few moving samples gets no estimate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -126,6 +127,11 @@ class RoadEstimate:
         hold there), counted for the quality table.
     slow_samples : int
         Samples inside the blocks not placed on the road (slower than ``min_speed_mps``).
+    axle_height_m : dict track -> ndarray, shape (2, p)
+        The front and the rear wheel's own estimate of the track (rows 0, 1), band-limited
+        the same way (NaN where that wheel did not reach), m: two estimates of one road whose
+        errors differ (each wheel's gauge, each axle's parameters), see
+        :func:`axle_systematic_relative_sd`.
     """
 
     distance_m: np.ndarray
@@ -136,6 +142,7 @@ class RoadEstimate:
     fits: list[SectionFit]
     lift_off_samples: int
     slow_samples: int
+    axle_height_m: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def recoverable_band(
@@ -352,6 +359,7 @@ def estimate_road(
     height = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     draws = {tr: np.full((settings.posterior_samples, grid.size), np.nan) for tr in TRACKS}
+    axle = {tr: np.full((2, grid.size), np.nan) for tr in TRACKS}
     section_of = np.full(grid.size, -1, dtype=np.int64)
     fits: list[SectionFit] = []
     rng = np.random.default_rng(settings.seed)
@@ -434,26 +442,30 @@ def estimate_road(
             ok = np.isfinite(both).all(axis=1)
             first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]))
             span = slice(first, last)
-            good = ok[span]
-            if good.all():
-                filled = both[span].T
-            else:  # a gap inside the span (a stop): bridged linearly
-                filled = np.stack(
-                    [
-                        np.interp(g[span], g[span][good], both[span][good, j])
-                        for j in range(both.shape[1])
-                    ]
+            # the fused estimate, its draws, and the front and rear wheel's own estimates
+            rows = np.concatenate([both, at_front[:, front, :1], at_rear[:, rear, :1]], axis=1)[
+                span
+            ]
+            finite = np.isfinite(rows)
+            filled = rows.T.copy()
+            # a gap inside the span (a stop) or an axle's missing end: bridged linearly
+            for j in np.flatnonzero(~finite.all(axis=0)):
+                ok_j = finite[:, j]
+                filled[j] = (
+                    np.interp(g[span], g[span][ok_j], rows[ok_j, j]) if ok_j.sum() >= 2 else 0.0
                 )
             limited = band_limit(filled - filled.mean(axis=1, keepdims=True), dx, band, contact)
+            limited[-2:][~finite[:, -2:].T] = np.nan
             out_idx = np.arange(lo_g, hi_g)[span][mine_local[span]]
             height[track][out_idx] = limited[0, mine_local[span]]
             sd[track][out_idx] = np.sqrt(var[span][mine_local[span]])
-            draws[track][:, out_idx] = limited[1:, mine_local[span]]
+            draws[track][:, out_idx] = limited[1:-2, mine_local[span]]
+            axle[track][:, out_idx] = limited[-2:, mine_local[span]]
         section_of[mine] = int(row.section_id)
         fits.append(
             SectionFit(int(row.section_id), speed, gd, float(np.sqrt(r)), band, model, z.shape[0])
         )
-    return RoadEstimate(grid, section_of, height, sd, draws, fits, lift_off, slow)
+    return RoadEstimate(grid, section_of, height, sd, draws, fits, lift_off, slow, axle)
 
 
 # ---------------------------------------------------------------------------------- roughness
@@ -471,6 +483,18 @@ def _iri_both(grid, h, starts, ends, i_starts, i_ends):
         grid, h, np.concatenate([starts, i_starts]), np.concatenate([ends, i_ends])
     )
     return values[: starts.size], values[starts.size :]
+
+
+def linear_detrend(segments: np.ndarray) -> np.ndarray:
+    """Each row (last axis) minus its least-squares line: ``scipy.signal.detrend(x, type=
+    "linear")`` in closed form (an orthogonal projection on 1 and the centred index; scipy's
+    solves one least-squares problem per call, most of the time of a 2000 m section's PSD)."""
+    x = np.asarray(segments, dtype=float)
+    m = x.shape[-1]
+    t = np.arange(m) - 0.5 * (m - 1)
+    mean = x.mean(axis=-1, keepdims=True)
+    slope = (x @ t)[..., None] / float(t @ t) if m > 1 else 0.0
+    return x - mean - slope * t
 
 
 def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[float, float]:
@@ -492,7 +516,7 @@ def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[f
     else:
         nperseg = default_segment_samples(rows.shape[1], interval_m, low)
         n, p = scipy.signal.welch(
-            rows, fs=1.0 / interval_m, window="hann", nperseg=nperseg, detrend="linear", axis=-1
+            rows, fs=1.0 / interval_m, window="hann", nperseg=nperseg, detrend=linear_detrend
         )
         fits = [fit_iso8608(ProfilePsd(n, row, nperseg * interval_m), (low, high)) for row in p]
         gd = np.array([f.gd_n0_m3 for f in fits])
@@ -502,15 +526,78 @@ def iso8608_fit_in_band(h: np.ndarray, interval_m: float, band: Band) -> tuple[f
     return gd, waviness
 
 
+def axle_disagreement(iri_front: np.ndarray, iri_rear: np.ndarray) -> np.ndarray:
+    """``d = (I_f - I_r) / ((I_f + I_r) / 2)``: the relative disagreement of the front and the
+    rear wheel's own estimates of one stretch of road (NaN where either is missing)."""
+    f, r = np.asarray(iri_front, dtype=float), np.asarray(iri_rear, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(f + r > 0, (f - r) / (0.5 * (f + r)), np.nan)
+
+
+def axle_allowance(
+    d_section: np.ndarray,
+    d_interval: np.ndarray,
+    interval_section: np.ndarray,
+    floor: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Relative sd of the IRI that the posterior cannot see, per section and per interval.
+
+    Each track's road is estimated twice, by its front wheel and by its rear wheel a
+    wheelbase later, through different gauges and axle parameters. With each wheel's relative
+    error of variance ``u^2``, independent between the wheels, their disagreement ``d``
+    (:func:`axle_disagreement`) has variance ``2 u^2``: ``u^2 = mean(d^2) / 2``. The fused
+    estimate keeps half of it, ``u^2 / 2``; what the two axles share (the total mass, a tyre
+    model wrong for both, lift-off on both, the estimator's own bias, the speed's scale)
+    ``d`` cannot see, and is taken as large as one wheel's own error, ``u^2``, but never below
+    ``floor^2``: ``shared^2 = max(u^2, floor^2)``. So per section
+    ``sd^2 = u^2 / 2 + shared^2`` with ``u^2`` from the section's two tracks or from every
+    section and track of the drive, whichever is larger (two values are few); per interval
+    ``sd^2 = u_i^2 / 2 + shared^2``, ``u_i^2`` from the section's intervals and tracks (the
+    random error of a short stretch is in it) and ``shared^2`` the section's.
+
+    Parameters
+    ----------
+    d_section : ndarray, shape (k, 2)
+        ``d`` per section and track (left, right).
+    d_interval : ndarray, shape (m, 2)
+        ``d`` per interval and track.
+    interval_section : ndarray of int, shape (m,)
+        Row of ``d_section`` of each interval.
+
+    Returns
+    -------
+    sd_section : ndarray, shape (k,)
+    sd_interval : ndarray, shape (m,)
+    """
+    d_section = np.atleast_2d(np.asarray(d_section, dtype=float))
+    d_interval = np.asarray(d_interval, dtype=float).reshape(-1, 2)
+    drive = np.nanmean(d_section**2) / 2 if np.isfinite(d_section).any() else np.nan
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        own = np.nanmean(d_section**2, axis=1) / 2
+        u2 = np.fmax(own, drive)
+        u2 = np.where(np.isfinite(u2), u2, 0.0)
+        shared2 = np.fmax(u2, floor**2)
+        sd_section = np.sqrt(0.5 * u2 + shared2)
+        sd_interval = np.zeros(d_interval.shape[0])
+        for j in range(d_section.shape[0]):
+            mine = interval_section == j
+            if mine.any():
+                ui2 = np.nanmean(d_interval[mine] ** 2) / 2
+                ui2 = ui2 if np.isfinite(ui2) else 0.0
+                sd_interval[mine] = np.sqrt(0.5 * ui2 + shared2[j])
+    return sd_section, sd_interval
+
+
 def _interval(
-    value: float, draws: np.ndarray, systematic: float
+    value: float, draws: np.ndarray, relative_sd: float
 ) -> tuple[float, float, float, float]:
     """(low, high) of the 95 % interval and the draws' own (low, high), see
     :func:`section_roughness`."""
     q_low, q_high = (float(q) for q in np.nanquantile(draws, [0.025, 0.975]))
-    allowance = 1.96 * systematic * abs(value)
-    low = value - float(np.hypot(max(value - q_low, 0.0), allowance))
-    high = value + float(np.hypot(max(q_high - value, 0.0), allowance))
+    half = 1.96 * relative_sd * abs(value)
+    low = value - float(np.hypot(max(value - q_low, 0.0), half))
+    high = value + float(np.hypot(max(q_high - value, 0.0), half))
     return low, high, q_low, q_high
 
 
@@ -518,7 +605,7 @@ def section_roughness(
     estimate: RoadEstimate,
     sections: pd.DataFrame,
     interval_m: float,
-    systematic_relative_sd: float = 0.0,
+    systematic_floor_relative_sd: float = 0.0,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """IRI and ISO 8608 fit per section and track, IRI per interval, with 95 % intervals.
 
@@ -526,12 +613,16 @@ def section_roughness(
     estimated profile, as the roughness stage does); ``iri_posterior_low_m_per_km`` /
     ``iri_posterior_high_m_per_km``, the 2.5 / 97.5 % quantiles over the posterior draws;
     ``iri_low_m_per_km`` / ``iri_high_m_per_km``, the 95 % interval: each side's distance from
-    the estimate to the draws' quantile combined in quadrature with
-    ``1.96 systematic_relative_sd IRI`` (what the posterior cannot see). Gd(n0) and waviness
-    fitted inside the band (:func:`iso8608_fit_in_band`) with the draws' 2.5 / 97.5 %
-    quantiles of Gd(n0); the class of the estimate's Gd(n0). Track ``mean``: the mean of the
-    two tracks (draw by draw for its interval). Per interval (``interval_m`` from each
-    section's start, the last one shorter): the same IRI columns.
+    the estimate to the draws' quantile combined in quadrature with ``1.96 s IRI``, the
+    allowance for what the posterior cannot see: ``s`` the relative sd estimated from the
+    disagreement of the front and the rear wheels' own estimates (:func:`axle_allowance`,
+    never below ``systematic_floor_relative_sd``); ``iri_front_m_per_km``,
+    ``iri_rear_m_per_km`` are those estimates and ``iri_systematic_relative_sd`` is ``s``. The
+    intervals' rows carry their own ``s``. Gd(n0) and waviness fitted inside the band
+    (:func:`iso8608_fit_in_band`) with the draws' 2.5 / 97.5 % quantiles of Gd(n0); the class of
+    the estimate's Gd(n0). Track ``mean``: the mean of the two tracks (draw by draw for its
+    interval). Per interval (``interval_m`` from each section's start, the last one shorter):
+    the same IRI columns.
 
     Returns
     -------
@@ -560,6 +651,26 @@ def section_roughness(
         ]
         draws_iri[track] = np.array([r[0] for r in runs])
         draws_i[track] = np.array([r[1] for r in runs])
+    axles = {}
+    for track in TRACKS:
+        if track in estimate.axle_height_m:
+            axles[track] = [
+                _iri_both(grid, h, starts, ends, i_starts, i_ends)
+                for h in estimate.axle_height_m[track]
+            ]
+        else:
+            nan = (np.full(starts.size, np.nan), np.full(i_starts.size, np.nan))
+            axles[track] = [nan, nan]
+    row_of = {int(sid): j for j, sid in enumerate(est_rows["section_id"])}
+    sd_section, sd_interval = axle_allowance(
+        np.column_stack([axle_disagreement(axles[t][0][0], axles[t][1][0]) for t in TRACKS]),
+        np.column_stack([axle_disagreement(axles[t][0][1], axles[t][1][1]) for t in TRACKS]),
+        np.array([row_of[sid] for sid in i_section], dtype=int),
+        systematic_floor_relative_sd,
+    )
+    axles["mean"] = [
+        tuple(0.5 * (axles["left"][k][m] + axles["right"][k][m]) for m in (0, 1)) for k in (0, 1)
+    ]
     for table in (value, value_i, draws_iri, draws_i):
         table["mean"] = 0.5 * (table["left"] + table["right"])
     for j, sid in enumerate(est_rows["section_id"]):
@@ -574,7 +685,7 @@ def section_roughness(
         for track in (*TRACKS, MEAN_TRACK):
             gd, waviness, draw_gd = gds[track]
             low, high, q_low, q_high = _interval(
-                float(value[track][j]), draws_iri[track][:, j], systematic_relative_sd
+                float(value[track][j]), draws_iri[track][:, j], float(sd_section[j])
             )
             low_g, high_g = np.nanquantile(draw_gd, [0.025, 0.975])
             rows.append(
@@ -588,6 +699,9 @@ def section_roughness(
                     "iri_high_m_per_km": high,
                     "iri_posterior_low_m_per_km": q_low,
                     "iri_posterior_high_m_per_km": q_high,
+                    "iri_front_m_per_km": float(axles[track][0][0][j]),
+                    "iri_rear_m_per_km": float(axles[track][1][0][j]),
+                    "iri_systematic_relative_sd": float(sd_section[j]),
                     "gd_n0_m3": float(gd),
                     "gd_n0_low_m3": float(low_g),
                     "gd_n0_high_m3": float(high_g),
@@ -605,7 +719,7 @@ def section_roughness(
     for i in range(i_starts.size):
         for track in (*TRACKS, MEAN_TRACK):
             low, high, q_low, q_high = _interval(
-                float(value_i[track][i]), draws_i[track][:, i], systematic_relative_sd
+                float(value_i[track][i]), draws_i[track][:, i], float(sd_interval[i])
             )
             interval_rows.append(
                 {
@@ -618,6 +732,7 @@ def section_roughness(
                     "iri_high_m_per_km": high,
                     "iri_posterior_low_m_per_km": q_low,
                     "iri_posterior_high_m_per_km": q_high,
+                    "iri_systematic_relative_sd": float(sd_interval[i]),
                 }
             )
     return pd.DataFrame(rows), pd.DataFrame(interval_rows)

@@ -14,7 +14,7 @@ from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, sp
 from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import distinct_rows, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
@@ -110,9 +110,7 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
 # --- a drive without road input (issue 21) ---------------------------------------------------
 def skip_drive(paths: Paths, drive_id: str) -> None:
     """A drive without road input: a comparison table without rows and metrics that say why
-    (nothing was simulated, see :data:`pipeline.stages.simulate.NOT_SIMULATED`)."""
-    from pipeline.stages.simulate import NOT_SIMULATED
-
+    (nothing was simulated, :data:`pipeline.io.drive.NOT_SIMULATED`)."""
     write_table(
         paths.table("comparison", drive_id),
         pd.DataFrame({"section_id": pd.Series([], dtype="int64")}),

@@ -19,7 +19,7 @@ from pipeline import schema
 from pipeline.config import IngestSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
-from pipeline.io.drive import SPEED_UNITS, TIME_UNITS, DriveMeta, read_drive_meta
+from pipeline.io.drive import NO_ROAD, SPEED_UNITS, TIME_UNITS, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.parquet import write_table
 from pipeline.io.sources import SourceSpec, check_unit, read_source
@@ -276,11 +276,6 @@ def _read_road(meta: DriveMeta, reference):
         axis = _relative_time(axis, spec, reference, str(meta.source))
     heights = {t: data.values[c.name] * road.height_scale_m for t, c in road.tracks.items()}
     return axis, heights, data.rows, name
-
-
-#: Why a drive without ``road`` in its drive.yaml has an empty profile (the report, the
-#: quality table and the skipped stages say it).
-NO_ROAD = "no road input in drive.yaml (no survey, no on-car height sensors)"
 
 
 def no_profile() -> preprocess.ProfileResult:

@@ -131,7 +131,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         np.column_stack([smoothed[schema.load_sd(w)].to_numpy() for w in schema.WHEELS]),
     )
     by_section, by_interval = section_roughness(
-        estimate, sections, settings.interval_m, settings.iri_systematic_relative_sd
+        estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
     )
     profile_frame = pd.DataFrame(
         {
@@ -212,6 +212,19 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
             detail="a wheel load below 5 % of its mean: the linear model does not hold there",
         ),
     ]
+    if len(by_section):
+        allowance = by_section.loc[by_section["track"] != "mean", "iri_systematic_relative_sd"]
+        rows.append(
+            measured_row(
+                STAGE,
+                "IRI allowance (front vs rear wheels)",
+                "iri_m_per_km",
+                float(allowance.max()),
+                "relative sd beyond the posterior, largest over the sections (mean "
+                f"{allowance.mean():.3g}): from the disagreement of each track's front and rear "
+                "wheel estimates",
+            )
+        )
     for fit in estimate.fits:
         rows.append(
             measured_row(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pipeline import schema
 from pipeline.config import PipelineConfig
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NO_ROAD, read_drive_meta
 from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
@@ -14,7 +14,6 @@ from pipeline.quality import quality_frame
 from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.segmentation.drive_alignment import STAGE, align_profile, alignment_quality
 from pipeline.segmentation.sections import split_sections
-from pipeline.stages.ingest import NO_ROAD
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:

@@ -26,7 +26,7 @@ from pipeline.analysis.matched import (
 )
 from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import TableWriter, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
@@ -66,13 +66,6 @@ class SimulatedLoads(Mapping):
 
 
 # --- a drive without road input (issue 21) ---------------------------------------------------
-#: Why a drive without road input is not simulated.
-NOT_SIMULATED = (
-    "not simulated: the drive has no road input, and a simulation over the road estimated "
-    "from the same wheel loads would only return those loads (circular)"
-)
-
-
 def skip_drive(paths: Paths, drive_id: str) -> None:
     """A drive without road input: ``simulated`` and ``tyre_effects`` without rows, and the
     reason as a flagged quality row."""
