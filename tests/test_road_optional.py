@@ -151,3 +151,90 @@ def test_source_column_keeps_estimated_rows_out_of_survey_statistics():
         speed_class_summary(alone, roughness, "full_car", "point"),
         speed_class_summary(alone, mixed, "full_car", "point"),
     )
+
+
+def _with_estimate(tables):
+    """The report fixture's tables with the estimate's rows and profile beside the survey's."""
+    import dataclasses
+
+    survey = tables.roughness.assign(source=SURVEY)
+    estimated = survey[survey["section_id"] < 2].assign(
+        reference_iri_m_per_km=lambda f: f["iri_m_per_km"],
+        iri_m_per_km=lambda f: 1.02 * f["iri_m_per_km"],
+        iri_low_m_per_km=lambda f: 0.97 * f["iri_m_per_km"],
+        iri_high_m_per_km=lambda f: 1.05 * f["iri_m_per_km"],
+        iri_front_m_per_km=lambda f: 1.03 * f["iri_m_per_km"],
+        iri_rear_m_per_km=lambda f: 1.01 * f["iri_m_per_km"],
+        iri_systematic_relative_sd=0.012,
+        band_shortest_m=0.5,
+        band_longest_m=80.0,
+        vehicle_source="nominal",
+        iso8608_class="B",
+    )
+    x = np.arange(0.0, 800.0, 0.05)
+    wave = 0.002 * np.sin(2 * np.pi * x / 7.0)
+    profile = pd.DataFrame(
+        {
+            "distance_m": x,
+            "section_id": np.where(x < 400, 0, 1),
+            "left_height_m": wave,
+            "right_height_m": -wave,
+            "left_height_sd_m": 0.001,
+            "right_height_sd_m": 0.001,
+            "reference_left_height_m": 1.01 * wave,
+            "reference_right_height_m": -1.01 * wave,
+        }
+    )
+    return dataclasses.replace(
+        tables,
+        roughness=combined(survey, estimated.drop(columns="source"), tuple(survey.columns)),
+        roughness_intervals=combined(
+            tables.roughness_intervals.assign(source=SURVEY),
+            tables.roughness_intervals.assign(iri_m_per_km=55.5),
+            ("start_m", "end_m", "track", "iri_m_per_km"),
+        ),
+        road_estimate=profile,
+    )
+
+
+def test_report_shows_the_estimate_beside_the_survey_and_stays_byte_identical(monkeypatch):
+    import io
+
+    from test_report_drive import _drive_tables
+
+    from pipeline.report import figures
+    from pipeline.report import road as road_report
+    from pipeline.report.drive import build_drive_report
+
+    tables = _with_estimate(_drive_tables())
+    # the estimate's figures rasterised twice give the same bytes ...
+    rows = road_report.stretch(tables.road_estimate, 1)
+    psds = road_report.profile_psds(tables.road_estimate[tables.road_estimate["section_id"] == 1])
+    table = road_report.iri_table(tables.roughness, {0, 1})
+    made = [
+        lambda: figures.road_estimate_profile_figure(rows, road_report.REFERENCE),
+        lambda: figures.road_estimate_psd_figure(psds, 0.5, 80.0),
+        lambda: figures.road_estimate_iri_figure(table),
+    ]
+    for make in made:
+        assert figures.png_bytes(make()) == figures.png_bytes(make())
+    # ... the page is checked by its data (rasterising every figure takes tens of seconds)
+    monkeypatch.setattr(figures, "png_bytes", lambda figure, dpi=150: b"\x89PNG")
+    page, files = build_drive_report(tables, "full_car", "point")
+    assert 'id="road-estimate"' in page
+    for name in ("road_estimate_profile.png", "road_estimate_psd.png", "road_estimate_iri.png"):
+        assert name in files
+    iri = pd.read_parquet(io.BytesIO(files["data/road_estimate_iri.parquet"]))
+    assert set(iri["section_id"]) == {0, 1}
+    assert iri["interval_covers_reference"].all()
+    assert np.allclose(iri["error_in_band_pct"], 2.0)
+    psd = pd.read_parquet(io.BytesIO(files["data/road_estimate_psd.parquet"]))
+    peak = psd.loc[psd["estimate_psd_m3"].idxmax(), "frequency_cycles_per_m"]
+    assert abs(peak - 1 / 7.0) < 0.01  # the 7 m wave of the fixture
+    # the survey's roughness figure and table: the survey's rows, none of the estimate's
+    roughness = pd.read_parquet(io.BytesIO(files["data/roughness.parquet"]))
+    assert (roughness["iri_m_per_km"] != 55.5).all()
+    road = page[page.index(">Road<") : page.index('id="road-estimate"')]
+    assert "estimated" not in road
+    again, files_again = build_drive_report(tables, "full_car", "point")
+    assert again == page and files_again == files

@@ -38,7 +38,7 @@ def combined(measured: pd.DataFrame | None, estimated: pd.DataFrame, first: tupl
     else:
         frames = [measured, estimated] if len(estimated) else [measured]
     out = pd.concat(frames, ignore_index=True, sort=False) if len(frames) > 1 else frames[0]
-    order = [*first, SOURCE]
+    order = list(dict.fromkeys([*first, SOURCE]))
     return out[[c for c in order if c in out] + [c for c in out if c not in order]]
 
 
