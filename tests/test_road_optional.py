@@ -109,6 +109,12 @@ def test_drive_without_road_runs_end_to_end(tmp_path, capsys):
     assert "circular" in page
     for name in ("road_estimate_profile.png", "road_estimate_iri.png", "roughness.png"):
         assert (paths.drive_report_dir(DRIVE) / name).is_file()
+    # the fleet page: no comparison to model, and why
+    from pipeline.config import load_config
+    from pipeline.stages import fleet
+
+    fleet.run(load_config(paths.params), paths)
+    assert "circular" in (paths.fleet_report_dir / "index.html").read_text()
     # every stage recorded its manifest: a second run skips them all
     capsys.readouterr()
     assert main(["--root", str(tmp_path), "run", "--drive", DRIVE]) == 0

@@ -23,8 +23,15 @@ FLEET_LINKS = {"calibration page": "../calibration/index.html"}
 
 def run(config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = None) -> None:
     drives = list(drive_ids or config.drives)
-    vehicles = [read_drive_meta(paths, d).vehicle_id for d in drives]
-    scans = scan_comparisons([paths.table("comparison", d) for d in drives], drives, vehicles)
+    metas = {d: read_drive_meta(paths, d) for d in drives}
+    # --- drives without road input (issue 21) have no comparison: left out of the models
+    compared = [d for d in drives if metas[d].road is not None]
+    if not compared:
+        _no_comparison_page(paths, drives)
+        return
+    # ---
+    vehicles = [metas[d].vehicle_id for d in compared]
+    scans = scan_comparisons([paths.table("comparison", d) for d in compared], compared, vehicles)
     model = config.comparison.reference_model
     tyre_model = config.comparison.reference_tyre_model
     summary = fleet_summary(scans, model, tyre_model)
@@ -46,3 +53,14 @@ def run(config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = 
         write_bytes(folder / name, content)
     write_text(folder / "index.html", page)
     print(f"fleet report: {folder / 'index.html'}")
+
+
+def _no_comparison_page(paths: Paths, drives: Sequence[str]) -> None:
+    """The fleet page when no drive has a road input, so none has a comparison."""
+    from pipeline.io.drive import NOT_SIMULATED
+    from pipeline.report.html import Page
+
+    page = Page("Fleet report")
+    page.paragraph(f"No drive has a comparison: {', '.join(drives)}: {NOT_SIMULATED}.", "warn")
+    write_text(paths.fleet_report_dir / "index.html", page.render())
+    print(f"fleet report: {paths.fleet_report_dir / 'index.html'}")
