@@ -671,7 +671,10 @@ def build_drive_report(
         f"IRI per 100 m interval and per section along the drive, included sections{label}",
         intervals,
     )
-    page.table(to_display_units(rough[[c for c in ROUGHNESS_SHOWN if c in rough]]))
+    shown = rough[[c for c in ROUGHNESS_SHOWN if c in rough]]
+    # a survey's rows have no interval (the estimate's have): its columns left out when empty
+    empty = [c for c in ("iri_low_m_per_km", "iri_high_m_per_km") if c in shown]
+    page.table(to_display_units(shown.drop(columns=[c for c in empty if shown[c].isna().all()])))
     add_road_estimate(
         page,
         add,
