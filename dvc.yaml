@@ -226,34 +226,6 @@ stages:
     outs:
       - processed/identification:
           persist: true
-  roughness:
-    cmd: python -m pipeline stage roughness
-    deps:
-      - processed/profile
-      - processed/sections
-      - processed/alignment
-      - pipeline/__init__.py
-      - pipeline/errors.py
-      - pipeline/io/atomic.py
-      - pipeline/io/parquet.py
-      - pipeline/paths.py
-      - pipeline/road/iri.py
-      - pipeline/road/psd.py
-      - pipeline/road/roughness.py
-      - pipeline/road/statistics.py
-      - pipeline/schema.py
-      - pipeline/segmentation/__init__.py
-      - pipeline/segmentation/distance_map.py
-      - pipeline/stages/__init__.py
-      - pipeline/stages/roughness.py
-    params:
-      - drives
-      - roughness
-    outs:
-      - processed/roughness:
-          persist: true
-      - processed/roughness_intervals:
-          persist: true
   road_estimate:
     cmd: python -m pipeline stage road_estimate
     deps:
@@ -304,6 +276,41 @@ stages:
       - processed/road_estimate_intervals:
           persist: true
       - processed/quality/road_estimate:
+          persist: true
+  roughness:
+    cmd: python -m pipeline stage roughness
+    deps:
+      - processed/profile
+      - processed/sections
+      - processed/alignment
+      - processed/road_estimate_roughness
+      - processed/road_estimate_intervals
+      - raw/drives
+      - pipeline/__init__.py
+      - pipeline/errors.py
+      - pipeline/io/atomic.py
+      - pipeline/io/drive.py
+      - pipeline/io/parquet.py
+      - pipeline/io/sources.py
+      - pipeline/io/tables.py
+      - pipeline/io/yaml.py
+      - pipeline/paths.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
+      - pipeline/schema.py
+      - pipeline/segmentation/__init__.py
+      - pipeline/segmentation/distance_map.py
+      - pipeline/stages/__init__.py
+      - pipeline/stages/roughness.py
+    params:
+      - drives
+      - roughness
+    outs:
+      - processed/roughness:
+          persist: true
+      - processed/roughness_intervals:
           persist: true
   simulate:
     cmd: python -m pipeline stage simulate
@@ -381,6 +388,10 @@ stages:
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py
@@ -411,6 +422,7 @@ stages:
       - processed/alignment
       - processed/roughness
       - processed/roughness_intervals
+      - processed/road_estimate
       - processed/simulated
       - processed/comparison
       - processed/identification
@@ -449,7 +461,12 @@ stages:
       - pipeline/report/figures.py
       - pipeline/report/html.py
       - pipeline/report/provenance.py
+      - pipeline/report/road.py
       - pipeline/report/vehicle.py
+      - pipeline/road/iri.py
+      - pipeline/road/psd.py
+      - pipeline/road/roughness.py
+      - pipeline/road/statistics.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py

@@ -26,7 +26,7 @@ from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, sp
 from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import distinct_rows, read_table, write_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
@@ -138,13 +138,29 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
     return section_inclusion(sections, coverage, config.report.min_road_coverage)
 
 
+# --- a drive without road input (issue 21) ---------------------------------------------------
+def skip_drive(paths: Paths, drive_id: str) -> None:
+    """A drive without road input: a comparison table without rows and metrics that say why
+    (nothing was simulated, :data:`pipeline.io.drive.NOT_SIMULATED`)."""
+    write_table(
+        paths.table("comparison", drive_id),
+        pd.DataFrame({"section_id": pd.Series([], dtype="int64")}),
+    )
+    write_json(paths.metrics(drive_id), {"drive_id": drive_id, "skipped": NOT_SIMULATED})
+
+
+# ----------------------------------------------------------------------------------------------
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``compare`` for one drive: the rows of every simulated car (``vehicle``),
     the metrics of the drive's answer (the identified car where simulated) with the nominal
     car's beside them (``nominal``)."""
     settings = config.comparison
     durability = durability_settings(settings, str(paths.params))
-    vehicle = read_vehicle(paths, read_drive_meta(paths, drive_id).vehicle_id)
+    meta = read_drive_meta(paths, drive_id)
+    if meta.road is None:
+        skip_drive(paths, drive_id)
+        return
+    vehicle = read_vehicle(paths, meta.vehicle_id)
     quality_path = paths.quality("loads", drive_id)
     measured_static = (
         measured_static_loads(read_table(quality_path)) if quality_path.is_file() else {}

@@ -1,11 +1,12 @@
 """Stage ``segment``: speed sections and the profile's distance map -> ``processed/sections``,
-``processed/alignment`` and the segment quality table."""
+``processed/alignment`` and the segment quality table. A drive without road input gets its
+sections from its distance and speed alone and an alignment table that says why there is none."""
 
 from __future__ import annotations
 
 from pipeline import schema
 from pipeline.config import PipelineConfig
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NO_ROAD, read_drive_meta
 from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
@@ -27,7 +28,10 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         signals[schema.SPEED].to_numpy(),
         config.segmentation,
     )
-    if meta.road.axis_is_time:
+    if meta.road is None:
+        # sections from the drive's distance and speed alone; nothing to align
+        found = DistanceMap.none(NO_ROAD)
+    elif meta.road.axis_is_time:
         found = DistanceMap.none("on-car heights: already in drive coordinates")
     elif not config.alignment.enabled:
         found = DistanceMap.none("alignment disabled in params")

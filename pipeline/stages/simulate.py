@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import pandas as pd
 
 from pipeline import schema
 from pipeline.analysis.matched import (
@@ -31,7 +32,7 @@ from pipeline.analysis.matched import (
 from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
-from pipeline.io.drive import read_drive_meta
+from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import TableWriter, read_table, write_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
@@ -118,6 +119,27 @@ def simulated_vehicles(
     return out, rows
 
 
+# --- a drive without road input (issue 21) ---------------------------------------------------
+def skip_drive(paths: Paths, drive_id: str) -> None:
+    """A drive without road input: ``simulated`` and ``tyre_effects`` without rows, and the
+    reason as a flagged quality row."""
+    columns = simulated_columns()
+    empty = pd.DataFrame({c: pd.Series([], dtype=_empty_dtype(c)) for c in columns})
+    write_table(paths.table("simulated", drive_id), empty)
+    write_table(paths.table("tyre_effects", drive_id), pd.DataFrame({"tyre_model": []}))
+    row = QualityRow(STAGE, "simulation skipped", "road", "flagged", 0, 0, detail=NOT_SIMULATED)
+    write_table(paths.quality(STAGE, drive_id), quality_frame([row]))
+
+
+def _empty_dtype(column: str) -> str:
+    if column in (schema.MODEL, schema.TYRE_MODEL, schema.VEHICLE):
+        return "object"
+    if column.endswith("_airborne"):
+        return "bool"
+    return "int64" if column == schema.SECTION_ID else "float64"
+
+
+# ----------------------------------------------------------------------------------------------
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``simulate`` for one drive.
 
@@ -126,6 +148,9 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     nominal car) reads the loads back.
     """
     meta = read_drive_meta(paths, drive_id)
+    if meta.road is None:
+        skip_drive(paths, drive_id)
+        return
     vehicle = read_vehicle(paths, meta.vehicle_id)
     cars, rows = simulated_vehicles(config, paths, drive_id, vehicle)
     signals = read_table(paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE])
