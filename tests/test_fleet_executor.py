@@ -17,7 +17,7 @@ import yaml
 
 from pipeline.config import load_config
 from pipeline.fleet import incremental
-from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_stage, run_tasks
+from pipeline.fleet.executor import DriveTask, run_stage, run_tasks
 from pipeline.fleet.synthetic import write_synthetic_fleet
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
@@ -27,6 +27,10 @@ from pipeline.synth.drive import synthesize_drive
 from pipeline.synth.fleet import fleet_specs
 
 ROOT = Path(__file__).resolve().parents[1]
+#: On PYTHONPATH with FLEET_TEST_FAULT set, its sitecustomize.py makes a worker process die
+#: halfway through a stage's write (fresh worker interpreters import it; see its docstring).
+FAULT_DIR = Path(__file__).resolve().parent / "fleet_fault"
+FAULT_ENV = "FLEET_TEST_FAULT"
 SECTION_M = 150.0  # the synthetic speed plan's length per speed
 ANALYSIS_SECTION_M = 50.0  # short enough for steady sections at 40, 60 and 80 km/h
 N_DRIVES = 3
@@ -135,7 +139,10 @@ def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     shutil.rmtree(root / "reports" / "drives")
     drives = load_config(root / "params.yaml").drives
     # the first drive's worker dies once halfway through writing its simulation, then works
-    monkeypatch.setenv(FAULT_ENV, f"{drives[0]}:simulate:once.marker")
+    # (the dask worker processes start after this and inherit the environment)
+    marker = tmp_path / "once.marker"
+    monkeypatch.setenv(FAULT_ENV, f"{drives[0]}:simulate:{marker}")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(FAULT_DIR), str(ROOT)]))
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         with distributed.LocalCluster(
             n_workers=2,
@@ -151,7 +158,7 @@ def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
     for outcome in outcomes:
         assert outcome.skipped[:5] == PER_DRIVE_STAGES[:5]
         assert "simulate" in outcome.ran and "report" in outcome.ran
-    (root / "once.marker").unlink()
+    assert marker.exists()
     assert _hashes(root) == _hashes(serial)
 
 
@@ -191,7 +198,11 @@ def test_a_killed_worker_is_retried_then_reported_and_leaves_nothing_partial(ser
     root = _copy(serial, tmp_path / "repo", with_outputs=True)
     drives = load_config(root / "params.yaml").drives
     _rewrite_drive(root, drives[0], seed=1234)
-    env = {**os.environ, FAULT_ENV: f"{drives[0]}:smooth", "PYTHONPATH": str(ROOT)}
+    env = {
+        **os.environ,
+        FAULT_ENV: f"{drives[0]}:smooth",
+        "PYTHONPATH": os.pathsep.join([str(FAULT_DIR), str(ROOT)]),
+    }
     completed = subprocess.run(
         [sys.executable, "-m", "pipeline", "--root", str(root), "fleet", "--workers", "2"],
         env=env,

@@ -26,9 +26,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import multiprocessing
-import os
 import resource
-import signal
 import sys
 import time
 import traceback
@@ -43,12 +41,6 @@ from pipeline.errors import InputError
 from pipeline.fleet import incremental
 from pipeline.paths import Paths
 
-#: Fault injection for tests: ``<drive>:<stage>[:<marker file>]`` (comma-separated for more)
-#: makes a worker process die (SIGKILL) halfway through writing that stage's first output for
-#: that drive; with a marker file (relative to the root), only while the marker does not exist
-#: yet (it is created first), i.e. once. Never acts in the command's own process.
-FAULT_ENV = "PIPELINE_FLEET_FAULT"
-
 
 @dataclass(frozen=True)
 class DriveTask:
@@ -57,7 +49,6 @@ class DriveTask:
     drive_id: str
     stages: tuple[str, ...]
     incremental: bool = True
-    fault: str = ""
 
 
 @dataclass(frozen=True)
@@ -114,34 +105,13 @@ def _peak_rss_MB() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _inject_fault(paths: Paths, task: DriveTask, stage: str) -> None:
-    """Die halfway through writing ``stage``'s first output, if the task's fault says so."""
-    for fault in task.fault.split(","):
-        parts = fault.split(":", 2)
-        if len(parts) < 2 or parts[0] != task.drive_id or parts[1] != stage:
-            continue
-        if len(parts) == 3:
-            marker = paths.root / parts[2]
-            if marker.exists():
-                continue
-            marker.touch()
-        from pipeline.io.atomic import atomic_path
-
-        target = incremental.output_paths(paths, stage, task.drive_id)[0]
-        if target.suffix == "" or target.is_dir():
-            target = target / "index.html"
-        with atomic_path(target) as tmp:
-            tmp.write_bytes(b"half a file")
-            os.kill(os.getpid(), signal.SIGKILL)
-
-
 def run_drive_task(
     config: PipelineConfig, paths: Paths, task: DriveTask, in_worker: bool = True
 ) -> DriveOutcome:
     """Run ``task``'s stages for its drive, skipping fresh ones; never raises.
 
-    Runs in a worker (or in this process when ``in_worker`` is False: then no fault is
-    injected and a stage's exception object is kept for re-raising with its traceback).
+    Runs in a worker (or in this process when ``in_worker`` is False: then a stage's exception
+    object is kept for re-raising with its traceback).
     """
     start = time.perf_counter()
     ran: list[str] = []
@@ -155,8 +125,6 @@ def run_drive_task(
                 skipped.append(stage)
                 progress.stage_done(task.drive_id, stage, None)
                 continue
-            if in_worker and task.fault:
-                _inject_fault(paths, task, stage)
             module = importlib.import_module(registry.stage(stage).module)
             before = incremental.drive_files(paths, task.drive_id)
             module.run_drive(config, paths, task.drive_id)
@@ -234,11 +202,9 @@ def run_tasks(
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError("fleet", "workers", "an integer >= 1", repr(workers))
-    fault = os.environ.get(FAULT_ENV, "")
-    tasks = [replace(t, fault=fault) if fault and not t.fault else t for t in tasks]
     if scheduler:
         return _run_dask(config, paths, tasks, scheduler, retries)
-    if workers == 1 or (len(tasks) <= 1 and not fault):
+    if workers == 1 or len(tasks) <= 1:
         return [run_drive_task(config, paths, t, in_worker=False) for t in tasks]
     return _run_local(config, paths, tasks, min(workers, len(tasks)), retries)
 
