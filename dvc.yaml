@@ -29,7 +29,8 @@ stages:
     params:
       - drives
       - ingest
-      - segmentation
+      - segmentation.speed_classes_kmh
+      - segmentation.class_tolerance_kmh
     outs:
       - processed/signals:
           persist: true
@@ -93,7 +94,7 @@ stages:
     params:
       - drives
       - ingest.max_static_load_error
-      - smoothing.standstill_speed_mps
+      - ingest.standstill_speed_mps
     outs:
       - processed/loads:
           persist: true
@@ -126,6 +127,7 @@ stages:
     params:
       - drives
       - smoothing
+      - ingest.standstill_speed_mps
     outs:
       - processed/smoothed:
           persist: true
@@ -159,6 +161,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/segment.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -170,6 +173,7 @@ stages:
       - drives
       - segmentation
       - alignment
+      - ingest.standstill_speed_mps
     outs:
       - processed/sections:
           persist: true
@@ -223,6 +227,7 @@ stages:
     params:
       - drives
       - identification
+      - ingest.standstill_speed_mps
     outs:
       - processed/identification:
           persist: true
@@ -384,6 +389,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/compare.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
     params:
@@ -451,6 +457,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/report.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
     params:

@@ -9,7 +9,7 @@ ingest:
   max_abs_height_m: 0.5
   max_sample_interval_jitter: 0.05 # relative; strain must be sampled at a steady rate
   max_dropout_s: 1.0               # longest run of missing voltages kept (flagged); longer: refused
-  standstill_speed_mps: 0.3        # below it the car stands
+  standstill_speed_mps: 0.3        # below it the car stands (one threshold: every stage)
   min_stop_s: 2.0                  # stops inside the drive at least this long are flagged
   speed_gap_s: 1.0                 # speed-record gaps longer than this are flagged ...
   max_speed_gap_s: 10.0            # ... and longer than this refused
@@ -37,7 +37,6 @@ smoothing:
   spike_window_s: 0.05             # one spike per cluster this long; pre-screen fit length
   spike_threshold: 6.0             # x the model's leave-one-out residual sd
   prescreen_threshold: 12.0        # gross spikes kept out of the fit (x robust residual sd)
-  standstill_speed_mps: 0.3
   settle_s: 2.0                    # left out of the standstill noise estimate after a stop
   leave_s: 0.5                     # ... and before pulling away
   noise_band: [0.7, 0.95]          # moving noise floor: PSD band, fractions of Nyquist
@@ -50,7 +49,6 @@ segmentation:
   steady_tolerance_kmh: 5.0
   steady_min_fraction: 0.9         # share of samples in the band for a steady section
   min_length_m: 500.0              # shortest class run kept (speed_class mode)
-  standstill_speed_mps: 0.5        # below it a sample stands (the section regime)
   class_tolerance_kmh: 10.0        # median speed to nearest class, for the nominal class
   trend_min_change_kmh: 5.0        # net change that makes a section accelerating/decelerating
   max_interruption_s: 2.0          # bridged inside a class run (speed_class mode)
@@ -100,7 +98,6 @@ identification:                    # the car identified from its own drive (iden
   method: frequency                # Whittle likelihood of the DFTs (or: time, output error)
   max_correlation: 0.95            # beyond it with another parameter: not identifiable
   max_relative_sd: 0.1             # relative standard error beyond it (95 % beyond +-20 %): not identifiable
-  standstill_speed_mps: 0.3
   smoothing_bandwidth_hz: 1.0      # moving average of the residual spectrum (noise PSD)
   estimate_tyre_damping: false     # confounded with the gauges' phase (hysteresis): file value
   min_train_s: 30.0                # less driving to fit on: nothing dynamic is estimated

@@ -2,7 +2,8 @@
 
 Each section's dataclass lives beside the compute it tunes; this module only maps sections to
 classes and checks keys and types, so a typo in ``params.yaml`` is a user error, not a silently
-ignored setting.
+ignored setting. A few settings fields are one key for several sections (:data:`SHARED_KEYS`):
+the loader sets them from that key, and a section may not give its own.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pipeline import schema
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
 from pipeline.io.yaml import read_yaml
@@ -30,9 +32,9 @@ class IngestSettings:
     max_sample_interval_jitter: float = 0.05
     #: Longest run of missing voltages kept (flagged), s; longer runs are refused.
     max_dropout_s: float = preprocess.MAX_DROPOUT_S
-    #: Speed below which the car stands still, m/s; stops inside the drive of at least
-    #: ``min_stop_s`` (s) are flagged.
-    standstill_speed_mps: float = preprocess.STANDSTILL_SPEED_MPS
+    #: Speed below which the car stands still, m/s, for every stage (:data:`SHARED_KEYS`);
+    #: stops inside the drive of at least ``min_stop_s`` (s) are flagged.
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS
     min_stop_s: float = preprocess.MIN_STOP_S
     #: Speed-record gaps longer than ``speed_gap_s`` (s) are flagged, beyond
     #: ``max_speed_gap_s`` (s) refused.
@@ -69,7 +71,8 @@ class SmoothingSettings:
     spike_threshold: float = 6.0
     #: Pre-screen of gross spikes before the fit (robust sd of a local quadratic fit).
     prescreen_threshold: float = 12.0
-    standstill_speed_mps: float = preprocess.STANDSTILL_SPEED_MPS
+    #: Set by the loader from ``ingest.standstill_speed_mps`` (:data:`SHARED_KEYS`).
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS
     #: Left out of the standstill noise estimate at the start / end of each stop, s.
     settle_s: float = 2.0
     leave_s: float = 0.5
@@ -231,6 +234,21 @@ def _section_classes() -> dict[str, type]:
     }
 
 
+#: Settings fields that are not keys of their own section but one key for several:
+#: ``(section, field) -> "section.key"`` whose value the loader gives them. One standstill
+#: threshold for every stage.
+SHARED_KEYS: dict[tuple[str, str], str] = {
+    ("smoothing", "standstill_speed_mps"): "ingest.standstill_speed_mps",
+    ("segmentation", "standstill_speed_mps"): "ingest.standstill_speed_mps",
+    ("identification", "standstill_speed_mps"): "ingest.standstill_speed_mps",
+}
+
+
+def shared_keys(section: str) -> tuple[str, ...]:
+    """The ``section.key`` entries of other sections that section ``section`` carries."""
+    return tuple(sorted({key for (s, _), key in SHARED_KEYS.items() if s == section}))
+
+
 def section_class(name: str) -> type:
     """The settings class of params.yaml section ``name``."""
     return _section_classes()[name]
@@ -243,6 +261,17 @@ def build_section(cls: type, data: Any, source: str, section: str) -> Any:
     if not isinstance(data, dict):
         raise InputError(source, f"section {section}", "a mapping of settings", type(data).__name__)
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    for name in data:
+        if (section, name) in SHARED_KEYS:
+            shared = SHARED_KEYS[section, name]
+            raise InputError(
+                source,
+                f"key {section}.{name}",
+                f"the value in {shared} only (one value for every stage)",
+                f"a key {section}.{name}",
+                f"remove it and set {shared}",
+            )
+    fields = {n: f for n, f in fields.items() if (section, n) not in SHARED_KEYS}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise InputError(
@@ -291,8 +320,12 @@ def _coerce(value: Any, hint: Any, source: str, key: str) -> Any:
 
 def load_config(path: str | Path) -> PipelineConfig:
     """Read ``params.yaml`` into a :class:`PipelineConfig`."""
-    source = str(path)
-    data = read_yaml(path)
+    return config_from(read_yaml(path), str(path))
+
+
+def config_from(data: Any, source: str) -> PipelineConfig:
+    """The :class:`PipelineConfig` of a params mapping (``{"drives": [...]}``: the defaults);
+    ``source`` names it in messages."""
     if not isinstance(data, dict):
         raise InputError(source, "", "a mapping of sections", type(data).__name__)
     classes = _section_classes()
@@ -311,4 +344,8 @@ def load_config(path: str | Path) -> PipelineConfig:
     sections = {
         name: build_section(cls, data.get(name), source, name) for name, cls in classes.items()
     }
+    for (section, name), key in SHARED_KEYS.items():
+        owner, _, owner_key = key.partition(".")
+        value = getattr(sections[owner], owner_key)
+        sections[section] = dataclasses.replace(sections[section], **{name: value})
     return PipelineConfig(drives=drive_ids, **sections)

@@ -54,7 +54,8 @@ class Stage:
     ``deps`` are the data it reads: ``raw/...`` folders and outputs of earlier stages
     (``processed/<table>``, ``processed/quality/<stage>``, ``processed/metrics``,
     ``processed/calibration``). ``params`` are the ``params.yaml`` entries it reads: a whole
-    section (``"ingest"``) or one key (``"comparison.sn_slope"``); ``"drives"`` for every
+    section (``"ingest"``) or one key (``"comparison.sn_slope"``), also the keys a section it
+    reads carries from another (:data:`pipeline.config.SHARED_KEYS`); ``"drives"`` for every
     stage that loops over the drives. ``per_drive``: its work is one task per drive
     (``run_drive``), skipped for a drive whose manifest is unchanged.
     """
@@ -79,7 +80,12 @@ STAGES: tuple[Stage, ...] = (
         "ingest",
         deps=("raw/drives", "raw/vehicles"),
         outs=(Out("processed/signals"), Out("processed/profile"), Out(_QUALITY + "ingest")),
-        params=("drives", "ingest", "segmentation"),
+        params=(
+            "drives",
+            "ingest",
+            "segmentation.speed_classes_kmh",
+            "segmentation.class_tolerance_kmh",
+        ),
     ),
     Stage(
         "calibrate",
@@ -92,13 +98,13 @@ STAGES: tuple[Stage, ...] = (
         "loads",
         deps=("processed/signals", "processed/calibration", "raw/drives", "raw/vehicles"),
         outs=(Out("processed/loads"), Out(_QUALITY + "loads")),
-        params=("drives", "ingest.max_static_load_error", "smoothing.standstill_speed_mps"),
+        params=("drives", "ingest.max_static_load_error", "ingest.standstill_speed_mps"),
     ),
     Stage(
         "smooth",
         deps=("processed/loads", "processed/signals"),
         outs=(Out("processed/smoothed"), Out(_QUALITY + "smooth")),
-        params=("drives", "smoothing"),
+        params=("drives", "smoothing", "ingest.standstill_speed_mps"),
     ),
     Stage(
         "segment",
@@ -110,7 +116,7 @@ STAGES: tuple[Stage, ...] = (
             "raw/vehicles",
         ),
         outs=(Out("processed/sections"), Out("processed/alignment"), Out(_QUALITY + "segment")),
-        params=("drives", "segmentation", "alignment"),
+        params=("drives", "segmentation", "alignment", "ingest.standstill_speed_mps"),
     ),
     Stage(
         "identify",
@@ -124,7 +130,7 @@ STAGES: tuple[Stage, ...] = (
             "raw/vehicles",
         ),
         outs=(Out("processed/identification"),),
-        params=("drives", "identification"),
+        params=("drives", "identification", "ingest.standstill_speed_mps"),
     ),
     Stage(
         "roughness",

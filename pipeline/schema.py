@@ -12,6 +12,10 @@ TRACKS: tuple[str, ...] = ("left", "right")
 WHEEL_TRACK: dict[str, str] = {"FL": "left", "FR": "right", "RL": "left", "RR": "right"}
 
 GRAVITY_MPS2 = 9.80665
+#: Speed below which the car stands, m/s: the default of params.yaml
+#: ``ingest.standstill_speed_mps``, the one standstill threshold of every stage (stops in the
+#: drive, the static loads and drift, the noise at rest, standstill sections, the weighing).
+STANDSTILL_SPEED_MPS = 0.3
 
 TIME = "time_s"
 DISTANCE = "distance_m"

@@ -11,7 +11,7 @@ import pytest
 from pipeline.config import load_config
 from pipeline.io.drive import read_drive_meta
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,8 @@ def _dropped(quality, checks: set[str]) -> int:
 def test_every_raw_sample_is_kept_or_counted(drive_id):
     paths = Paths.at(ROOT)
     meta = read_drive_meta(paths, drive_id)
-    result = ingest_drive(paths, drive_id, load_config(paths.params).ingest)
+    config = load_config(paths.params)
+    result = ingest_drive(paths, drive_id, config.ingest, plan=speed_plan(config))
     quality = result.quality
     strain_in = _raw_rows(meta.strain.file)
     dropped = quality[quality["action"] == "dropped"]

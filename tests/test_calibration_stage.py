@@ -10,11 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from pipeline.calibration.fit import fit_session
 from pipeline.calibration.select import select_fit
 from pipeline.calibration.settings import CalibrationSettings
 from pipeline.commands import calibrate as command
 from pipeline.errors import InputError
-from pipeline.io.calibration import read_gauge_fits, read_session
+from pipeline.io.calibration import SESSION_ROW_OFFSET, read_gauge_fits, read_session
 from pipeline.io.parquet import read_table
 from pipeline.paths import Paths
 from pipeline.report.calibration import write_calibration_page
@@ -69,8 +70,11 @@ def test_stage_writes_json_and_table_deterministically(repo: Paths) -> None:
 
 
 def test_read_session_errors(repo: Paths, tmp_path) -> None:
-    frame = read_session(repo.calibration_session("G-FL-01", "2026-01-10"))
-    np.testing.assert_allclose(frame["load_N"], frame["load_kg"] * 9.80665)
+    path = repo.calibration_session("G-FL-01", "2026-01-10")
+    frame = read_session(path)  # the table as read; its readings are checked by the fit
+    assert list(frame.columns) == ["load_kg", "voltage_V", "direction", "cycle"]
+    fit = fit_session(frame, source=str(path), row_offset=SESSION_ROW_OFFSET)
+    assert fit.n_points == len(frame)
     future = repo.calibration_session("G-FL-01", "2099-01-01")
     future.write_text(repo.calibration_session("G-FL-01", "2026-01-10").read_text())
     with pytest.raises(InputError, match="session date"):
@@ -78,7 +82,49 @@ def test_read_session_errors(repo: Paths, tmp_path) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("load_kg,voltage_V,direction,cycle\n0,0.4,up,1\nten,1.2,up,1\n100,1.2,down,1\n")
     with pytest.raises(InputError, match=r"row 3, column load_kg.*'ten'"):
-        read_session(bad)
+        fit_session(read_session(bad), source=str(bad), row_offset=SESSION_ROW_OFFSET)
+
+
+def _count_validations(monkeypatch) -> list[str]:
+    """Record every call of validate_session, under whatever name a module imported it."""
+    import sys
+
+    from pipeline.calibration import session
+
+    original = session.validate_session
+    calls: list[str] = []
+
+    def counted(frame, *, source, **kwargs):
+        calls.append(source)
+        return original(frame, source=source, **kwargs)
+
+    for module in list(sys.modules.values()):
+        if getattr(module, "validate_session", None) is original:
+            monkeypatch.setattr(module, "validate_session", counted)
+    return calls
+
+
+def test_each_session_is_validated_once_and_a_bad_one_refused(repo: Paths, monkeypatch) -> None:
+    """The stage and the command read a session and fit it: one validation per session."""
+    calls = _count_validations(monkeypatch)
+    stage.run(repo, CalibrationSettings())
+    assert sorted(calls) == sorted(
+        str(p.relative_to(repo.root)) for p in repo.raw_calibration.rglob("*.csv")
+    )
+    calls.clear()
+    source = repo.calibration_session("G-FR-01", "2026-02-01")
+    assert _cli(repo, "fit", "--data", str(source), "--json") == 0
+    assert calls == [str(source)]
+    # a bad reading in a session is refused by that one validation, naming its line
+    text = source.read_text().splitlines()
+    cells = text[3].split(",")
+    cells[1] = "n/a"
+    text[3] = ",".join(cells)
+    source.write_text("\n".join(text) + "\n")
+    calls.clear()
+    with pytest.raises(InputError, match=r"row 4, column voltage_V.*'n/a'"):
+        stage.run(repo, CalibrationSettings())
+    assert calls.count(str(source.relative_to(repo.root))) == 1
 
 
 def test_command_fit_data_show_and_refit(repo: Paths, tmp_path, capsys) -> None:

@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from pipeline import registry
-from pipeline.config import load_config
+from pipeline.config import SHARED_KEYS, load_config, shared_keys
+from pipeline.errors import InputError
 from pipeline.paths import PER_DRIVE_TABLES, QUALITY_STAGES, Paths
 from pipeline.registry import STAGE_ORDER
 
@@ -164,6 +165,13 @@ def test_declared_params_are_what_each_stage_module_reads():
             assert entry.params == ("calibration",)
             continue
         reads = {r for r in _config_reads(ast.parse(_source(entry.name))) if r != "fleet"}
+        # a section read whole carries the keys it shares with another (config.SHARED_KEYS)
+        reads |= {k for r in set(reads) if "." not in r for k in shared_keys(r)}
+        reads |= {
+            SHARED_KEYS[s, k]
+            for s, k in (r.split(".") for r in reads if "." in r)
+            if (s, k) in SHARED_KEYS
+        }
         declared = set(entry.params)
         for read in reads:
             section = read.split(".")[0]
@@ -202,8 +210,32 @@ def test_params_yaml_holds_every_setting_at_its_default():
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     config = load_config(ROOT / "params.yaml")
     for section, cls in _section_classes().items():
-        assert set(params[section]) == {f.name for f in dataclasses.fields(cls)}, section
+        own = {f.name for f in dataclasses.fields(cls) if (section, f.name) not in SHARED_KEYS}
+        assert set(params[section]) == own, section
         assert getattr(config, section) == cls(), section
+
+
+def test_a_shared_key_is_one_value_for_every_section_that_carries_it(tmp_path):
+    """One standstill threshold: ``ingest.standstill_speed_mps`` reaches smoothing,
+    segmentation and identification; a section giving its own is refused, naming the key."""
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    params["ingest"]["standstill_speed_mps"] = 0.7
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    config = load_config(path)
+    assert {(s, k) for s, k in SHARED_KEYS} == {
+        ("smoothing", "standstill_speed_mps"),
+        ("segmentation", "standstill_speed_mps"),
+        ("identification", "standstill_speed_mps"),
+    }
+    for section, name in SHARED_KEYS:
+        assert getattr(getattr(config, section), name) == 0.7, section
+    params["segmentation"]["standstill_speed_mps"] = 0.5
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    with pytest.raises(InputError) as caught:
+        load_config(path)
+    assert caught.value.where == "key segmentation.standstill_speed_mps"
+    assert "ingest.standstill_speed_mps" in caught.value.fix
 
 
 def test_no_cached_output_is_tracked_by_git():

@@ -58,7 +58,7 @@ def test_params_are_hashed_per_key_the_stage_reads(sandbox):
     config = load_config(paths.params)
     assert set(incremental.params_hashes(config, "loads")) == {
         "ingest.max_static_load_error",
-        "smoothing.standstill_speed_mps",
+        "ingest.standstill_speed_mps",
     }
     simulate = incremental.params_hashes(config, "simulate")
     assert set(simulate) == {

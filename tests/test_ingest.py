@@ -12,15 +12,17 @@ import pytest
 import yaml
 
 from pipeline.cli import main
-from pipeline.config import IngestSettings
+from pipeline.config import IngestSettings, load_config
 from pipeline.errors import InputError
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The shipped params.yaml's speed plan (the test repositories copy it).
+PLAN = speed_plan(load_config(ROOT / "params.yaml"))
 
 
 def _tiny(tmp_path: Path, **spec) -> tuple[Paths, object]:
@@ -63,7 +65,7 @@ def test_clean_drive_validates(tmp_path, capsys):
 
 def test_signals_are_si_and_distance_integrates_speed(tmp_path):
     paths, drive = _tiny(tmp_path)
-    result = ingest_drive(paths, "tiny", IngestSettings())
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     signals = result.signals
     assert list(signals.columns) == [
         "time_s",
@@ -98,14 +100,14 @@ def test_millivolts_are_converted(tmp_path):
     meta = yaml.safe_load(meta_path.read_text())
     meta["strain"]["unit"] = "mV"
     meta_path.write_text(yaml.safe_dump(meta))
-    result = ingest_drive(paths, "tiny", IngestSettings())
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     n = len(result.signals)
     np.testing.assert_allclose(result.signals["FL_volt_V"], drive.strain["FL_V"][:n], atol=5.1e-6)
 
 
 def test_onboard_heights_are_mapped_to_distance(tmp_path):
     paths, drive = _tiny(tmp_path, road_source="onboard")
-    result = ingest_drive(paths, "tiny", IngestSettings())
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     profile = result.profile
     x = profile["distance_m"].to_numpy()
     assert np.all(np.diff(x) > 0)
@@ -209,7 +211,7 @@ def test_erd_road_input_gives_the_same_profile_as_csv(tmp_path):
     from pipeline.io.erd import write_erd
 
     paths, drive = _tiny(tmp_path)
-    from_csv = ingest_drive(paths, "tiny", IngestSettings()).profile
+    from_csv = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN).profile
     road = drive.road
     write_erd(
         paths.drive_file("tiny", "road.erd"),
@@ -226,11 +228,11 @@ def test_erd_road_input_gives_the_same_profile_as_csv(tmp_path):
         "tracks": {"left": "LEFT", "right": "RIGHT"},
     }
     meta_path.write_text(yaml.safe_dump(meta))
-    from_erd = ingest_drive(paths, "tiny", IngestSettings()).profile
+    from_erd = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN).profile
     np.testing.assert_allclose(from_erd["distance_m"], from_csv["distance_m"], atol=1e-6)
     # the ERD holds heights in mm with its own precision
     np.testing.assert_allclose(from_erd["left_height_m"], from_csv["left_height_m"], atol=1e-6)
     meta["road"]["tracks"]["left"] = "L"
     meta_path.write_text(yaml.safe_dump(meta))
     with pytest.raises(InputError, match=r"key road\.tracks\.left"):
-        ingest_drive(paths, "tiny", IngestSettings())
+        ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)

@@ -12,11 +12,13 @@ from asammdf import MDF
 
 from pipeline.bench.case_end_to_end import to_mdf4
 from pipeline.cli import main
-from pipeline.config import IngestSettings
+from pipeline.config import IngestSettings, load_config
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The shipped params.yaml's speed plan (the test repositories copy it).
+PLAN = speed_plan(load_config(ROOT / "params.yaml"))
 
 
 def test_two_minute_mdf4_drive_ingests_like_its_csv_files(tmp_path):
@@ -26,7 +28,7 @@ def test_two_minute_mdf4_drive_ingests_like_its_csv_files(tmp_path):
     argv = ["--root", str(tmp_path), "synth", "drive", "d", "--length-scale", "0.2"]
     assert main([*argv, "--strain-rate-hz", "1000", "--seed", "3"]) == 0
     paths = Paths.at(tmp_path)
-    original = ingest_drive(paths, "d", IngestSettings())
+    original = ingest_drive(paths, "d", IngestSettings(), plan=PLAN)
     info = to_mdf4(tmp_path, "d")
     assert info["format"] == "mdf4"
     mdf = MDF(paths.drive_dir("d") / "drive.mf4")
@@ -36,7 +38,7 @@ def test_two_minute_mdf4_drive_ingests_like_its_csv_files(tmp_path):
         rates[str(group.channel_group.comment)] = 1 / float(np.median(np.diff(master)))
     mdf.close()
     np.testing.assert_allclose([rates["strain"], rates["speed"], rates["gps"]], [1000, 50, 10])
-    ours = ingest_drive(paths, "d", IngestSettings())
+    ours = ingest_drive(paths, "d", IngestSettings(), plan=PLAN)
     duration = ours.signals["time_s"].iloc[-1]
     assert 100 < duration < 200  # about two minutes
     # same strain samples, times and voltages; speed from the 50 Hz linear resampling of the

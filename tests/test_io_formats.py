@@ -15,12 +15,14 @@ import yaml
 from asammdf import MDF, Signal
 from nptdms import ChannelObject, TdmsWriter
 
-from pipeline.config import IngestSettings
+from pipeline.config import IngestSettings, load_config
 from pipeline.errors import InputError
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The shipped params.yaml's speed plan (the test repositories copy it).
+PLAN = speed_plan(load_config(ROOT / "params.yaml"))
 BASE = ROOT / "tests" / "bad_inputs" / "base"
 WHEELS = ("FL", "FR", "RL", "RR")
 
@@ -50,7 +52,7 @@ def _write_meta(paths: Paths, meta: dict) -> None:
 
 
 def _ingest(paths: Paths):
-    return ingest_drive(paths, "tiny", IngestSettings())
+    return ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
 
 
 @pytest.fixture(scope="module")
@@ -406,7 +408,7 @@ def test_drive_folder_outside_the_repository(tmp_path, reference):
     shutil.copytree(BASE, outside)
     meta = read_drive_yaml(paths, "tiny", outside / "drive.yaml", folder=outside)
     assert meta.strain.file == (outside / "strain.csv").resolve()
-    result = ingest_drive(paths, "tiny", IngestSettings(), meta=meta)
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN, meta=meta)
     _same(result, reference)
     (outside / "drive.yaml").write_text(
         (outside / "drive.yaml")

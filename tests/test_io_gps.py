@@ -16,12 +16,14 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from pipeline.config import IngestSettings
+from pipeline.config import IngestSettings, load_config
 from pipeline.ingestion.preprocess import gps_speed, local_enu_m
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The shipped params.yaml's speed plan (the test repositories copy it).
+PLAN = speed_plan(load_config(ROOT / "params.yaml"))
 BASE = ROOT / "tests" / "bad_inputs" / "base"
 A, E2 = 6378137.0, 6.69437999014e-3
 
@@ -87,7 +89,7 @@ def test_ingest_with_a_gps_track_instead_of_a_speed_channel(tmp_path):
     shutil.copytree(ROOT / "raw" / "calibration", tmp_path / "raw" / "calibration")
     shutil.copytree(BASE, tmp_path / "raw" / "drives" / "tiny")
     paths = Paths.at(tmp_path)
-    reference = ingest_drive(paths, "tiny", IngestSettings())
+    reference = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     # the base drive's speed integrated to a straight due-north track, as noiseless fixes
     speed = pd.read_csv(BASE / "speed.csv")
     t = speed["time_s"].to_numpy()
@@ -107,7 +109,7 @@ def test_ingest_with_a_gps_track_instead_of_a_speed_channel(tmp_path):
         "smoothing_s": 1.0,
     }
     paths.drive_yaml("tiny").write_text(yaml.safe_dump(meta, sort_keys=False))
-    result = ingest_drive(paths, "tiny", IngestSettings())
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     ours = result.signals["distance_m"].to_numpy()
     truth = reference.signals["distance_m"].to_numpy()
     assert abs(ours[-1] - truth[-1]) < 0.01 * truth[-1]

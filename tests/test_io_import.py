@@ -16,11 +16,13 @@ from nptdms import ChannelObject, TdmsWriter
 
 from pipeline.cli import main
 from pipeline.commands.import_ import wheel_of
-from pipeline.config import IngestSettings
+from pipeline.config import IngestSettings, load_config
 from pipeline.paths import Paths
-from pipeline.stages.ingest import ingest_drive
+from pipeline.stages.ingest import ingest_drive, speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The shipped params.yaml's speed plan (the test repositories copy it).
+PLAN = speed_plan(load_config(ROOT / "params.yaml"))
 BASE = ROOT / "tests" / "bad_inputs" / "base"
 WHEELS = ("FL", "FR", "RL", "RR")
 
@@ -118,8 +120,8 @@ def test_import_lists_guesses_and_after_confirmation_ingests(tmp_path, capsys, k
     drive_yaml.write_text(yaml.safe_dump(meta, sort_keys=False))
     assert main(validate) == 0, capsys.readouterr().err
     paths = Paths.at(root)
-    ours = ingest_drive(paths, "imp", IngestSettings())
-    reference = ingest_drive(paths, "tiny", IngestSettings())
+    ours = ingest_drive(paths, "imp", IngestSettings(), plan=PLAN)
+    reference = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
     pd.testing.assert_frame_equal(ours.signals, reference.signals)
     pd.testing.assert_frame_equal(ours.profile, reference.profile)
     assert main(["--root", str(root), "stage", "ingest"]) == 0

@@ -207,8 +207,11 @@ def test_stop_in_the_middle_breaks_a_speed_class_run() -> None:
     ]  # fmt: skip
     np.testing.assert_array_equal(table["nominal_speed_kmh"].iloc[[0, 4]], [60.0, 60.0])
     standstill = table.iloc[2]
-    # Below 0.5 m/s while braking and starting at 1.5 m/s^2: 2 * 0.5^2 / (2 * 1.5) m.
-    assert standstill["length_m"] == pytest.approx(0.5**2 / 1.5, abs=0.02)
+    # Below the standstill speed v0 (0.3 m/s) while braking and starting at 1.5 m/s^2:
+    # 2 * v0^2 / (2 * 1.5) m.
+    v0 = SectionSettings().standstill_speed_mps
+    assert v0 == 0.3
+    assert standstill["length_m"] == pytest.approx(v0**2 / 1.5, abs=0.01)
     assert standstill["end_s"] - standstill["start_s"] == pytest.approx(60.0, abs=1.0)
 
 

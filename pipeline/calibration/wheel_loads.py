@@ -20,12 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.schema import STANDSTILL_SPEED_MPS
+
 
 def standstill_mask(
     time_s: np.ndarray,
     speed_mps: np.ndarray,
     *,
-    speed_limit_mps: float = 0.3,
+    speed_limit_mps: float = STANDSTILL_SPEED_MPS,
     min_duration_s: float = 1.0,
 ) -> np.ndarray:
     """Samples in runs of at least ``min_duration_s`` with speed below ``speed_limit_mps``.

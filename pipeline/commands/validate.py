@@ -49,9 +49,16 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
-    """The gauge has a valid session on or before the drive date; recorded fits are readable."""
-    from pipeline.io.calibration import read_gauge_fits, read_session, session_date
+def _check_gauge(paths: Paths, meta, wheel: str, gauge: str, settings) -> None:
+    """The gauge has a session on or before the drive date that ``calibrate`` can fit with
+    ``settings`` (CalibrationSettings); its recorded fits are readable."""
+    from pipeline.calibration.fit import fit_session
+    from pipeline.io.calibration import (
+        SESSION_ROW_OFFSET,
+        read_gauge_fits,
+        read_session,
+        session_date,
+    )
 
     gauge_dir = paths.gauge_dir(gauge)
     sessions = sorted(gauge_dir.glob("*.csv")) if gauge_dir.is_dir() else []
@@ -73,7 +80,12 @@ def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
             f"({', '.join(d.isoformat() for d, _ in dated)})",
             meta.date.isoformat(),
         )
-    read_session(usable[-1])
+    fit_session(
+        read_session(usable[-1]),
+        source=str(usable[-1]),
+        settings=settings,
+        row_offset=SESSION_ROW_OFFSET,
+    )
     fits = paths.calibration_json(gauge)
     if fits.is_file():
         read_gauge_fits(fits)
@@ -114,9 +126,9 @@ def _folder(text: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pipeline.config import IngestSettings, load_config
+    from pipeline.config import config_from, load_config
     from pipeline.io.vehicle import read_vehicle
-    from pipeline.stages.ingest import ingest_drive
+    from pipeline.stages.ingest import ingest_drive, speed_plan
 
     folder = _folder(args.drive_dir)
     in_repository = folder.parent.name == "drives" and folder.parent.parent.name == "raw"
@@ -128,11 +140,15 @@ def run(args: argparse.Namespace) -> int:
         root = Path(args.root).resolve()
         drive_id = _drive_id(folder)
         paths = _FolderPaths(root, drive_id=drive_id, folder=folder)
-    settings = load_config(paths.params).ingest if paths.params.is_file() else IngestSettings()
-    result = ingest_drive(paths, drive_id, settings)
+    # the repository's settings (the defaults when it has no params.yaml)
+    if paths.params.is_file():
+        config = load_config(paths.params)
+    else:
+        config = config_from({"drives": [drive_id]}, "defaults")
+    result = ingest_drive(paths, drive_id, config.ingest, plan=speed_plan(config))
     read_vehicle(paths, result.meta.vehicle_id)
     for wheel, gauge in result.meta.strain.gauges.items():
-        _check_gauge(paths, result.meta, wheel, gauge)
+        _check_gauge(paths, result.meta, wheel, gauge, config.calibration)
     flagged = result.quality[result.quality["action"].isin(["flagged", "dropped"])]
     summary = {
         "drive_id": drive_id,

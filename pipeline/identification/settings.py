@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pipeline.schema import STANDSTILL_SPEED_MPS
+
 
 @dataclass(frozen=True)
 class IdentificationSettings:
@@ -16,7 +18,9 @@ class IdentificationSettings:
     kept) or ``"time"`` (output error of the exact time stepping, a sandwich covariance).
     ``max_correlation`` and ``max_relative_sd``: a parameter correlated beyond the first with
     another, or with a relative standard error beyond the second, is not identifiable and is
-    kept at its file value. ``standstill_speed_mps``: below it the car stands (static loads).
+    kept at its file value. ``standstill_speed_mps``: below it the car stands (static loads);
+    not a key of the section: the loader sets it from ``ingest.standstill_speed_mps``, the one
+    standstill threshold of every stage.
     ``estimate_tyre_damping``: off by default: a tyre damping of 60 Ns/m changes the load's
     phase at the wheel hop by about 2 degrees, as much as a gauge's hysteresis does (the
     sample drives: +45 % with a 4 % standard error), so it is kept at the file value.
@@ -30,7 +34,7 @@ class IdentificationSettings:
     method: str = "frequency"
     max_correlation: float = 0.95
     max_relative_sd: float = 0.1
-    standstill_speed_mps: float = 0.3
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS
     smoothing_bandwidth_hz: float = 1.0
     estimate_tyre_damping: bool = False
     min_train_s: float = 30.0

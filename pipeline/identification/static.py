@@ -21,7 +21,7 @@ import numpy as np
 
 from pipeline.calibration.wheel_loads import standstill_mask
 from pipeline.errors import InputError
-from pipeline.schema import GRAVITY_MPS2, WHEELS
+from pipeline.schema import GRAVITY_MPS2, STANDSTILL_SPEED_MPS, WHEELS
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def static_loads(
     speed_mps: np.ndarray,
     load_N: np.ndarray,
     load_sd_N: np.ndarray | None = None,
-    standstill_speed_mps: float = 0.3,
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
     source: str = "smoothed loads",
 ) -> StaticLoads:
     """Static wheel loads from the standstills of a drive.

@@ -30,8 +30,7 @@ def _row(rows: Rows, index: int) -> int:
 
 #: Longest run of missing voltages (a dropout) kept and flagged, in s; longer runs are refused.
 MAX_DROPOUT_S = 1.0
-#: Speed below which the car stands still, in m/s, and the shortest stop flagged inside a drive.
-STANDSTILL_SPEED_MPS = 0.3
+#: The shortest stop (speed below ``schema.STANDSTILL_SPEED_MPS``) flagged inside a drive, s.
 MIN_STOP_S = 2.0
 #: Speed-record gaps longer than this (s) are flagged (speed interpolated across them), and
 #: refused beyond the second limit.
@@ -51,6 +50,16 @@ SPEED_INTERVAL_S = (1e-4, 2.0)
 #: A survey covering less than this fraction of the drive's distance is flagged (the uncovered
 #: distance is recorded); below ``MIN_PROFILE_COVERAGE`` it is refused.
 FULL_PROFILE_COVERAGE = 0.999
+
+
+@dataclass(frozen=True)
+class SpeedPlan:
+    """The speed classes a drive was driven at and the tolerance around them, km/h (params.yaml
+    ``segmentation.speed_classes_kmh`` and ``segmentation.class_tolerance_kmh``), against which
+    :func:`check_speed_plan` tests the declared speed unit."""
+
+    classes_kmh: tuple[float, ...]
+    tolerance_kmh: float
 
 
 @dataclass(frozen=True)
@@ -226,7 +235,7 @@ def check_speed_record(
     row_offset: Rows,
     min_overlap: float = MIN_SPEED_OVERLAP,
     max_gap_s: float = MAX_SPEED_GAP_S,
-    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
 ) -> None:
     """Refuse a speed record that cannot give the drive's distance.
 
@@ -268,7 +277,7 @@ def stops_inside(
     time_s: np.ndarray,
     speed_mps: np.ndarray,
     min_stop_s: float,
-    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
 ) -> np.ndarray:
     """Mask of samples in stops of at least ``min_stop_s`` (s) between the first and last
     motion, the car standing below ``standstill_speed_mps`` (m/s).
@@ -315,7 +324,7 @@ def build_signals(
     *,
     speed_gap_s: float = SPEED_GAP_S,
     min_stop_s: float = MIN_STOP_S,
-    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
 ) -> SignalsResult:
     """Put voltages and speed on the strain time base and integrate distance.
 
@@ -663,7 +672,7 @@ def check_speed_plan(
     units: dict[str, float],
     classes_kmh: tuple[float, ...],
     tolerance_kmh: float,
-    standstill_speed_mps: float = STANDSTILL_SPEED_MPS,
+    standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
 ) -> None:
     """Refuse a speed record outside the speed plan that another speed unit would fit.
 

@@ -11,7 +11,6 @@ import pandas as pd
 
 from pipeline.calibration.fit import CalibrationFit
 from pipeline.calibration.select import validity
-from pipeline.calibration.session import validate_session
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
 from pipeline.io.parquet import write_table
@@ -67,7 +66,14 @@ def check_session_date(date: dt.date, source: str, today: dt.date | None = None)
 
 
 def read_session(path: str | Path, *, today: dt.date | None = None) -> pd.DataFrame:
-    """Read and validate a calibration session CSV.
+    """Read a calibration session CSV: the file-level checks, not the readings' content.
+
+    Checked here: the file exists, is UTF-8 and a comma-separated table with a header row and
+    at least three data rows, and (for a file named by its date) is not dated in the future.
+    The readings themselves (columns, numbers, directions, cycles, saturation) are validated
+    once, by :func:`pipeline.calibration.fit.fit_session` (through
+    :func:`pipeline.calibration.session.validate_session`): pass it
+    ``row_offset=SESSION_ROW_OFFSET`` so that its messages name the file's lines.
 
     Parameters
     ----------
@@ -80,10 +86,7 @@ def read_session(path: str | Path, *, today: dt.date | None = None) -> pd.DataFr
     Returns
     -------
     pandas.DataFrame
-        The validated session in SI (``load_N`` added, see
-        :func:`pipeline.calibration.session.validate_session`); saturated readings are kept
-        here (the fit drops them with a warning). Pass ``row_offset=SESSION_ROW_OFFSET`` to
-        :func:`~pipeline.calibration.fit.fit_session` so that its messages name the same lines.
+        The session table as read: every cell a string, column names stripped.
     """
     path = Path(path)
     if not path.is_file():
@@ -121,8 +124,7 @@ def read_session(path: str | Path, *, today: dt.date | None = None) -> pd.DataFr
             "comma-separated columns load_kg (or load_N), voltage_V, direction, cycle",
             f"one column {raw.columns[0]!r} (is the delimiter not a comma?)",
         )
-    clean, _ = validate_session(raw, source=str(path), row_offset=SESSION_ROW_OFFSET)
-    return clean
+    return raw
 
 
 def gauge_payload(gauge_id: str, fits: list[CalibrationFit]) -> dict:

@@ -68,8 +68,8 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.errors import InputError
-
-KMH_PER_MPS = 3.6
+from pipeline.schema import STANDSTILL_SPEED_MPS
+from pipeline.units import KMH_PER_MPS
 
 #: Columns of the section table, in order.
 SECTION_COLUMNS: tuple[str, ...] = (
@@ -122,7 +122,9 @@ class SectionSettings:
     min_length_m : float
         Shortest class run kept as a class section in speed_class mode, in m. Default 500.
     standstill_speed_mps : float
-        Speeds below this (m/s) count as standing still. Default 0.5.
+        Speeds below this (m/s) count as standing still. Not a key of the section: the loader
+        sets it from ``ingest.standstill_speed_mps``, the one standstill threshold of every
+        stage (default ``schema.STANDSTILL_SPEED_MPS``, 0.3).
     class_tolerance_kmh : float
         Largest distance in km/h between a section's median speed and the nearest class for the
         class to be its nominal speed. Default 10 (half the default class spacing).
@@ -140,7 +142,7 @@ class SectionSettings:
     steady_tolerance_kmh: float = 5.0
     steady_min_fraction: float = 0.9
     min_length_m: float = 500.0
-    standstill_speed_mps: float = 0.5
+    standstill_speed_mps: float = STANDSTILL_SPEED_MPS
     class_tolerance_kmh: float = 10.0
     trend_min_change_kmh: float = 5.0
     max_interruption_s: float = 2.0

@@ -44,19 +44,12 @@ class IngestResult:
         return float(rows["survey covers from"]), float(rows["survey covers to"])
 
 
-def _speed_plan(paths: Paths) -> tuple[tuple[float, ...], float]:
-    """The speed plan's classes and tolerance (km/h) from params.yaml, or the defaults."""
-    from pipeline.config import build_section, load_config, section_class
-
-    sections = None
-    if paths.params.is_file():
-        try:
-            sections = load_config(paths.params).segmentation
-        except InputError:
-            sections = None
-    if sections is None:
-        sections = build_section(section_class("segmentation"), {}, "defaults", "segmentation")
-    return tuple(sections.speed_classes_kmh), float(sections.class_tolerance_kmh)
+def speed_plan(config: PipelineConfig) -> preprocess.SpeedPlan:
+    """The speed plan of ``config`` (its segmentation's classes and class tolerance)."""
+    return preprocess.SpeedPlan(
+        tuple(config.segmentation.speed_classes_kmh),
+        float(config.segmentation.class_tolerance_kmh),
+    )
 
 
 def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):
@@ -90,17 +83,17 @@ def ingest_drive(
     drive_id: str,
     settings: IngestSettings,
     *,
+    plan: preprocess.SpeedPlan,
     meta: DriveMeta | None = None,
-    speed_plan: tuple[tuple[float, ...], float] | None = None,
 ) -> IngestResult:
     """Read, validate and convert one raw drive; write nothing.
 
-    ``speed_plan`` (classes and tolerance, km/h) defaults to params.yaml's segmentation.
+    ``plan`` is the speed plan the declared speed unit is checked against
+    (:func:`speed_plan` of the config).
     """
     meta = meta or read_drive_meta(paths, drive_id)
     yaml = str(meta.source)
     strain, speed = meta.strain, meta.speed
-    classes, tolerance = speed_plan or _speed_plan(paths)
 
     spec = strain.source
     data = read_source(spec, list(strain.channels.values()), allow_missing=True)
@@ -156,8 +149,8 @@ def ingest_drive(
         unit_key="speed.unit",
         declared=speed.unit,
         units=SPEED_UNITS,
-        classes_kmh=classes if speed.channel is not None else (),
-        tolerance_kmh=tolerance,
+        classes_kmh=plan.classes_kmh if speed.channel is not None else (),
+        tolerance_kmh=plan.tolerance_kmh,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
     signals = preprocess.build_signals(
@@ -338,8 +331,7 @@ def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFra
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``ingest`` for one drive."""
-    plan = (tuple(config.segmentation.speed_classes_kmh), config.segmentation.class_tolerance_kmh)
-    result = ingest_drive(paths, drive_id, config.ingest, speed_plan=plan)
+    result = ingest_drive(paths, drive_id, config.ingest, plan=speed_plan(config))
     meta = {
         "drive_id": drive_id,
         "vehicle": result.meta.vehicle_id,

@@ -36,7 +36,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     loads, quality = drive_loads(
         paths,
         drive_id,
-        config.smoothing.standstill_speed_mps,
+        config.ingest.standstill_speed_mps,
         max_static_load_error=config.ingest.max_static_load_error,
     )
     write_table(paths.table("loads", drive_id), loads)
