@@ -26,6 +26,7 @@ stages:
       - pipeline/segmentation/distance.py
       - pipeline/stages/__init__.py
       - pipeline/stages/ingest.py
+      - pipeline/units.py
     params:
       - drives
       - ingest
@@ -89,6 +90,7 @@ stages:
       - pipeline/schema.py
       - pipeline/stages/__init__.py
       - pipeline/stages/loads.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
     params:
@@ -217,6 +219,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/identify.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -251,6 +254,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/roughness.py
+      - pipeline/units.py
     params:
       - drives
       - roughness
@@ -292,6 +296,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/road_estimate.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -338,6 +343,7 @@ stages:
       - pipeline/stages/__init__.py
       - pipeline/stages/simulate.py
       - pipeline/synth/road.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -493,6 +499,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/fleet.py
+      - pipeline/units.py
     params:
       - drives
       - comparison.reference_model

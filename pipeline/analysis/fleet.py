@@ -18,6 +18,8 @@ import pandas as pd
 import polars as pl
 import statsmodels.formula.api as smf
 
+from pipeline.units import KMH_PER_MPS
+
 COEFFICIENT_COLUMNS = ["term", "estimate", "std_error", "ci_low", "ci_high", "p_value"]
 
 
@@ -62,7 +64,7 @@ def regression_rows(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> p
         .collect()
         .to_pandas()
     )
-    return rows.assign(sqrt_speed=np.sqrt(rows["mean_speed_kmh"] / 3.6))
+    return rows.assign(sqrt_speed=np.sqrt(rows["mean_speed_kmh"] / KMH_PER_MPS))
 
 
 def _coefficients(fit, names: Sequence[str]) -> pd.DataFrame:
@@ -218,7 +220,7 @@ def model_rows(comparisons: pl.LazyFrame, model: str, tyre_model: str, source: s
         .collect()
         .to_pandas()
     )
-    return rows.assign(sqrt_speed=np.sqrt(rows["mean_speed_kmh"] / 3.6))
+    return rows.assign(sqrt_speed=np.sqrt(rows["mean_speed_kmh"] / KMH_PER_MPS))
 
 
 def _sentences(table: pd.DataFrame, source: str, df: float) -> tuple[str, ...]:

@@ -28,6 +28,8 @@ from scipy import stats
 from statsmodels.stats.weightstats import DescrStatsW
 from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
+from pipeline.units import KMH_PER_MPS
+
 COEFFICIENT_COLUMNS = [
     "response",
     "term",
@@ -56,7 +58,8 @@ def steady_rows(comparison: pd.DataFrame, model: str, tyre_model: str) -> pd.Dat
         & comparison["steady"].astype(bool)
         & included.astype(bool)
     ]
-    return rows.assign(speed_mps=rows["mean_speed_kmh"].to_numpy() / 3.6).reset_index(drop=True)
+    speed_mps = rows["mean_speed_kmh"].to_numpy() / KMH_PER_MPS
+    return rows.assign(speed_mps=speed_mps).reset_index(drop=True)
 
 
 def _finite(frame: pd.DataFrame, columns: list[str]) -> pd.DataFrame:

@@ -33,6 +33,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.io.workspace import copy_repository
+from pipeline.units import KMH_PER_MPS
 
 SCALES: tuple[float, ...] = (1.0, 4.0, 16.0)
 QUICK_SCALES: tuple[float, ...] = (0.25, 0.5, 1.0)
@@ -192,7 +193,7 @@ def to_mdf4(work: Path, drive_id: str) -> dict[str, Any]:
         comment="speed",
     )
     gps_t = np.arange(ts[0], ts[-1], 1.0 / MDF_GPS_RATE_HZ)
-    mps = np.interp(gps_t, ts, kmh) / 3.6
+    mps = np.interp(gps_t, ts, kmh) / KMH_PER_MPS
     north = np.concatenate([[0.0], np.cumsum(0.5 * (mps[1:] + mps[:-1]) * np.diff(gps_t))])
     mdf.append(
         [

@@ -23,6 +23,7 @@ import scipy.signal
 from scipy.integrate import solve_ivp
 
 from pipeline.bench.timing import median_time
+from pipeline.units import KMH_PER_MPS
 from pipeline.vehicle.parameters import AxleParameters, VehicleParameters
 from pipeline.vehicle.simulate import build_model, point_contact_input, simulate_on_profile
 
@@ -168,7 +169,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time ours and the RK45 baseline for the full car and the quarter cars."""
     length_m = 200.0 if quick else 2000.0
     sample_interval_m = 0.05
-    speed_mps = SPEED_KMH / 3.6
+    speed_mps = SPEED_KMH / KMH_PER_MPS
     vehicle = bench_vehicle()
     profile = class_c_profile(length_m + vehicle.wheelbase_m + 1.0, sample_interval_m, seed=2026)
     n_samples = round(length_m / sample_interval_m)

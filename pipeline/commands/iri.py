@@ -24,11 +24,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.errors import InputError
+from pipeline.units import LENGTH_UNITS
 
 if TYPE_CHECKING:
     import numpy as np
-
-UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "ft": 0.3048, "in": 0.0254}
 
 
 def add_parser(subparsers) -> None:
@@ -60,7 +59,7 @@ def add_parser(subparsers) -> None:
     )
     parser.add_argument(
         "--units",
-        choices=sorted(UNITS_M),
+        choices=sorted(LENGTH_UNITS),
         default="m",
         help="height unit of a CSV/text file (ft: distance in feet too); default m",
     )
@@ -125,8 +124,8 @@ def read_profile_table(path: Path, units: str) -> tuple[np.ndarray, dict[str, np
         raise InputError(source, "", "at least 2 profile rows", f"{len(rows)}")
     data = np.array(rows)
     distance_index = next((i for i, n in enumerate(names) if re.match(r"(?i)^distance", n)), 0)
-    distance_factor = UNITS_M["ft"] if units == "ft" else 1.0
-    height_factor = UNITS_M[units]
+    distance_factor = LENGTH_UNITS["ft"] if units == "ft" else 1.0
+    height_factor = LENGTH_UNITS[units]
     distance = data[:, distance_index] * distance_factor
     tracks = {
         name: data[:, i] * height_factor for i, name in enumerate(names) if i != distance_index

@@ -15,6 +15,7 @@ from pipeline import schema
 from pipeline.errors import InputError
 from pipeline.quality import QualityRow, measured_row, quality_row
 from pipeline.segmentation.distance import distance_from_speed, resample_speed
+from pipeline.units import KMH_PER_MPS
 
 STAGE = "ingest"
 
@@ -684,7 +685,7 @@ def check_speed_plan(
     moving = speed_mps[speed_mps >= standstill_speed_mps]
     if not classes_kmh or moving.size == 0:
         return
-    top_kmh = float(np.percentile(moving, 95)) * 3.6
+    top_kmh = float(np.percentile(moving, 95)) * KMH_PER_MPS
     low, high = min(classes_kmh) - tolerance_kmh, max(classes_kmh) + tolerance_kmh
     if low <= top_kmh <= high:
         return

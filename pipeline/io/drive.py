@@ -51,11 +51,7 @@ from pipeline.io.sources import FORMATS, ChannelSpec, CsvOptions, SourceSpec
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import Paths, check_id
 from pipeline.schema import TRACKS, WHEELS
-
-VOLTAGE_UNITS: dict[str, float] = {"V": 1.0, "mV": 1e-3}
-SPEED_UNITS: dict[str, float] = {"m/s": 1.0, "km/h": 1 / 3.6, "mph": 0.44704}
-LENGTH_UNITS: dict[str, float] = {"m": 1.0, "mm": 1e-3, "ft": 0.3048, "in": 0.0254}
-TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+from pipeline.units import LENGTH_UNITS, SPEED_UNITS, TIME_UNITS, VOLTAGE_UNITS
 
 #: Default smoothing window of a GPS track before its speed is taken, s.
 GPS_SMOOTHING_S = 3.0

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import units
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_text
 
@@ -35,19 +36,19 @@ LENGTH_UNITS_M: dict[str, float] = {
     "meters": 1.0,
     "metre": 1.0,
     "metres": 1.0,
-    "mm": 1e-3,
-    "millimeter": 1e-3,
-    "millimeters": 1e-3,
-    "cm": 1e-2,
-    "km": 1e3,
-    "in": 0.0254,
-    "inch": 0.0254,
-    "inches": 0.0254,
-    "ft": 0.3048,
-    "feet": 0.3048,
-    "foot": 0.3048,
-    "mil": 2.54e-5,
-    "mils": 2.54e-5,
+    "mm": units.M_PER_MM,
+    "millimeter": units.M_PER_MM,
+    "millimeters": units.M_PER_MM,
+    "cm": units.M_PER_CM,
+    "km": units.M_PER_KM,
+    "in": units.M_PER_IN,
+    "inch": units.M_PER_IN,
+    "inches": units.M_PER_IN,
+    "ft": units.M_PER_FT,
+    "feet": units.M_PER_FT,
+    "foot": units.M_PER_FT,
+    "mil": units.M_PER_MIL,
+    "mils": units.M_PER_MIL,
 }
 
 
@@ -191,7 +192,7 @@ def _erd_distance_unit(
         if x_unit.lower() in ("mm", "millimeter", "millimeters"):
             return "m", 1.0
         if x_unit.lower() in ("in", "inch", "inches", "mil", "mils"):
-            return "ft", 0.3048
+            return "ft", units.M_PER_FT
         return x_unit, x_factor
     return "m", 1.0
 

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from pipeline import schema
 from pipeline.report.decimate import envelope
 from pipeline.segmentation.distance_map import DistanceMap
+from pipeline.units import KMH_PER_MPS
 
 WHEEL_COLOURS = {"FL": "#1f77b4", "FR": "#ff7f0e", "RL": "#2ca02c", "RR": "#d62728"}
 TRACK_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
@@ -177,7 +178,9 @@ def overview_figure(
     axes[0].set_ylabel("wheel load [kN]")
     axes[0].legend(loc="upper left", fontsize=7, ncol=5)
     axes[0].set_title("Whole drive: smoothed wheel loads, speed and sections, roughness")
-    axes[1].plot(*envelope(x_km, np.asarray(speed_mps) * 3.6), lw=0.8, color="k", label="speed")
+    axes[1].plot(
+        *envelope(x_km, np.asarray(speed_mps) * KMH_PER_MPS), lw=0.8, color="k", label="speed"
+    )
     first = True
     for row in sections.itertuples(index=False):
         if np.isfinite(row.nominal_speed_kmh) and int(row.section_id) not in excluded:
@@ -241,7 +244,7 @@ def speed_sections_figure(signals: pd.DataFrame, sections: pd.DataFrame) -> Figu
     figure, axes = new_figure(10, 4, rows=2, sharex=False)
     time = signals[schema.TIME].to_numpy()
     distance_km = signals[schema.DISTANCE].to_numpy() * 1e-3
-    speed_kmh = signals[schema.SPEED].to_numpy() * 3.6
+    speed_kmh = signals[schema.SPEED].to_numpy() * KMH_PER_MPS
     _shade_sections(axes[0], sections, "time")
     axes[0].plot(*envelope(time, speed_kmh), lw=0.8, color="k", label="speed")
     axes[0].set_xlabel("time [s]")

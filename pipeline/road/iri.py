@@ -49,13 +49,15 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import lfilter
 
+from pipeline.units import KMH_PER_MPS, M_PER_KM
+
 #: Golden Car parameters per unit sprung mass (ASTM E1926).
 GOLDEN_CAR_K1_PER_S2 = 653.0
 GOLDEN_CAR_K2_PER_S2 = 63.3
 GOLDEN_CAR_C_PER_S = 6.0
 GOLDEN_CAR_MU = 0.15
 #: Simulated speed of the Golden Car, 80 km/h.
-GOLDEN_CAR_SPEED_MPS = 80.0 / 3.6
+GOLDEN_CAR_SPEED_MPS = 80.0 / KMH_PER_MPS
 #: Base length of the moving average applied before the slope.
 MOVING_AVERAGE_BASE_M = 0.25
 #: Length over which the "11m" initialisation averages the slope.
@@ -394,7 +396,7 @@ class IriResult:
     def running_iri_m_per_km(self) -> np.ndarray:
         """Running IRI over the first k steps (the WTP-46 table), m/km, shape (n_steps,)."""
         k = np.arange(1, self.rectified_slope.size + 1)
-        return np.cumsum(self.rectified_slope) / k * 1000.0
+        return np.cumsum(self.rectified_slope) / k * M_PER_KM
 
     def iri_in_ranges(self, starts_m: np.ndarray, ends_m: np.ndarray) -> np.ndarray:
         """IRI (m/km) of each range ``[start, end)`` from this run; NaN for a range without steps.
@@ -407,7 +409,7 @@ class IriResult:
             _mean_in_grid_ranges(
                 self.first_step_m, self.sample_interval_m, self.rectified_slope, starts, ends
             )
-            * 1000.0
+            * M_PER_KM
         )
 
 
@@ -493,8 +495,8 @@ def iri(
     rs, xf = golden_car_rectified_slope(u, dx, x0)
     last = grid.start_m + dx * (grid.height_m.size - 1)
     starts, ends = _segment_limits(grid.start_m, last, start_m, segment_length_m)
-    seg = _mean_in_grid_ranges(grid.start_m, dx, rs, starts, ends) * 1000.0
-    overall = float(np.mean(rs) * 1000.0) if rs.size else float("nan")
+    seg = _mean_in_grid_ranges(grid.start_m, dx, rs, starts, ends) * M_PER_KM
+    overall = float(np.mean(rs) * M_PER_KM) if rs.size else float("nan")
     return IriResult(overall, starts, ends, seg, grid.start_m, rs, dx, grid.resampled, x0, xf)
 
 
@@ -527,8 +529,8 @@ def iri_reference_loop(
                 sums[j] += r
                 counts[j] += 1
                 break
-    seg = np.array([s / c * 1000.0 if c else np.nan for s, c in zip(sums, counts, strict=True)])
-    overall = sum(rs.tolist()) / len(rs) * 1000.0 if len(rs) else float("nan")
+    seg = np.array([s / c * M_PER_KM if c else np.nan for s, c in zip(sums, counts, strict=True)])
+    overall = sum(rs.tolist()) / len(rs) * M_PER_KM if len(rs) else float("nan")
     return IriResult(overall, starts, ends, seg, grid.start_m, rs, dx, grid.resampled, x0, xf)
 
 

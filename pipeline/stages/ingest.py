@@ -18,12 +18,13 @@ from pipeline import schema
 from pipeline.config import IngestSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
-from pipeline.io.drive import SPEED_UNITS, TIME_UNITS, DriveMeta, read_drive_meta
+from pipeline.io.drive import DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.parquet import write_table
 from pipeline.io.sources import SourceSpec, check_unit, read_source
 from pipeline.paths import Paths
 from pipeline.quality import quality_frame
+from pipeline.units import SPEED_UNITS, TIME_UNITS
 
 PROFILE_INTERVAL_M = 0.1
 

@@ -22,11 +22,12 @@ from pipeline.calibration.wheel_loads import remove_linear_drift, standstill_mas
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
-from pipeline.io.drive import VOLTAGE_UNITS, read_drive_meta
+from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
+from pipeline.units import VOLTAGE_UNITS
 
 STAGE = "loads"
 

@@ -31,6 +31,7 @@ from pipeline.schema import TRACKS, WHEELS
 from pipeline.synth.gauge import GaugeCurve, calibration_session, drive_voltage, random_gauge_curve
 from pipeline.synth.road import two_track_profile
 from pipeline.synth.speed import SpeedTrace, gps_speed, integrate_plan, reference_plan
+from pipeline.units import KMH_PER_MPS
 from pipeline.vehicle.full_car import full_car_model
 from pipeline.vehicle.integrate import simulate_inputs
 from pipeline.vehicle.parameters import VehicleParameters
@@ -237,7 +238,7 @@ def synthesize_drive(
     dropout_index, spike_index = _inject_defects(strain_frame, rng_defects, spec)
 
     speed_frame = pd.DataFrame(
-        {"time_s": np.round(gps_time, 3), "speed_kmh": np.round(gps * 3.6, 3)}
+        {"time_s": np.round(gps_time, 3), "speed_kmh": np.round(gps * KMH_PER_MPS, 3)}
     )
     road_frame = _road_frame(spec, profile_x, tracks, time_s, distance, rng_heights)
 

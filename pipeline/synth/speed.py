@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.units import KMH_PER_MPS
+
 
 @dataclass(frozen=True)
 class SpeedPlan:
@@ -50,7 +52,7 @@ def reference_plan(
     With the defaults: 2000 m each at 40, 60, 80 and 100 km/h, then 100 km/h braking to a stop
     at 10 000 m.
     """
-    speeds = tuple(v / 3.6 for v in speeds_kmh)
+    speeds = tuple(v / KMH_PER_MPS for v in speeds_kmh)
     ends = tuple(section_length_m * (i + 1) for i in range(len(speeds)))
     if stop_section:
         speeds = (*speeds, speeds[-1])
