@@ -4,19 +4,21 @@ scroll; every ``<a href>`` of every page resolves (in-page anchors to an element
 HTTP). Structure, not pixels.
 
 One module fixture runs the pipeline for one sample drive in a temporary copy of the repository
-(``run --drive``, then ``stage fleet``) and serves ``reports/`` with ``python -m http.server`` on
-127.0.0.1. Chromium is driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``:
-null-terminated JSON on file descriptors 3 and 4), so no websocket client is needed.
+(``run --drive``, then ``stage fleet``) and serves ``reports/`` over HTTP on 127.0.0.1 (a
+``http.server`` in a thread of the test process, on a port the system picks). Chromium is
+driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``: null-terminated JSON
+on file descriptors 3 and 4), so no websocket client is needed.
 
 Skipped only when /usr/bin/chromium is missing outside CI; in CI (``CI`` set) it must run.
 """
 
 from __future__ import annotations
 
+import functools
+import http.server
 import json
 import os
 import queue
-import socket
 import subprocess
 import sys
 import threading
@@ -50,12 +52,6 @@ def _python(args: list[str], cwd: Path) -> None:
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
     """(base URL, reports folder) of a pipeline run of one drive, served over HTTP."""
@@ -69,25 +65,22 @@ def served(tmp_path_factory):
     _python(["run", "--drive", DRIVE], work)
     _python(["stage", "fleet"], work)
     reports = work / "reports"
-    port = _free_port()
-    server = subprocess.Popen(
-        [sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1"],
-        cwd=reports,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    base = f"http://127.0.0.1:{port}"
+    # port 0: the system picks a free port as the server binds (no race with parallel tests)
+    handler = functools.partial(_QuietHandler, directory=str(reports))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
     try:
-        for _ in range(100):
-            try:
-                urllib.request.urlopen(base + "/", timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.05)
-        yield base, reports
+        yield f"http://127.0.0.1:{server.server_address[1]}", reports
     finally:
-        server.terminate()
-        server.wait(timeout=10)
+        server.shutdown()
+        server.server_close()
+        thread.join(timeout=10)
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, format, *args) -> None:  # no access log on stderr
+        pass
 
 
 class DevTools:
