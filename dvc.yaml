@@ -70,6 +70,7 @@ stages:
       - raw/drives
       - raw/vehicles
       - pipeline/__init__.py
+      - pipeline/calibration/drive_loads.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py
       - pipeline/calibration/select.py
