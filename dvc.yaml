@@ -26,10 +26,12 @@ stages:
       - pipeline/segmentation/distance.py
       - pipeline/stages/__init__.py
       - pipeline/stages/ingest.py
+      - pipeline/units.py
     params:
       - drives
       - ingest
-      - segmentation
+      - segmentation.speed_classes_kmh
+      - segmentation.class_tolerance_kmh
     outs:
       - processed/signals:
           persist: true
@@ -68,6 +70,7 @@ stages:
       - raw/drives
       - raw/vehicles
       - pipeline/__init__.py
+      - pipeline/calibration/drive_loads.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py
       - pipeline/calibration/select.py
@@ -88,12 +91,13 @@ stages:
       - pipeline/schema.py
       - pipeline/stages/__init__.py
       - pipeline/stages/loads.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
     params:
       - drives
       - ingest.max_static_load_error
-      - smoothing.standstill_speed_mps
+      - ingest.standstill_speed_mps
     outs:
       - processed/loads:
           persist: true
@@ -126,6 +130,7 @@ stages:
     params:
       - drives
       - smoothing
+      - ingest.standstill_speed_mps
     outs:
       - processed/smoothed:
           persist: true
@@ -159,6 +164,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/segment.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -170,6 +176,7 @@ stages:
       - drives
       - segmentation
       - alignment
+      - ingest.standstill_speed_mps
     outs:
       - processed/sections:
           persist: true
@@ -213,6 +220,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/identify.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -223,6 +231,7 @@ stages:
     params:
       - drives
       - identification
+      - ingest.standstill_speed_mps
     outs:
       - processed/identification:
           persist: true
@@ -260,6 +269,7 @@ stages:
       - pipeline/stages/__init__.py
       - pipeline/stages/road_estimate.py
       - pipeline/statespace.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -304,6 +314,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/roughness.py
+      - pipeline/units.py
     params:
       - drives
       - roughness
@@ -342,6 +353,7 @@ stages:
       - pipeline/stages/__init__.py
       - pipeline/stages/simulate.py
       - pipeline/synth/road.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
@@ -398,6 +410,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/compare.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/parameters.py
     params:
@@ -473,6 +486,7 @@ stages:
       - pipeline/segmentation/sections.py
       - pipeline/stages/__init__.py
       - pipeline/stages/report.py
+      - pipeline/units.py
       - pipeline/vehicle/__init__.py
       - pipeline/vehicle/integrate.py
       - pipeline/vehicle/modal.py
@@ -511,6 +525,7 @@ stages:
       - pipeline/segmentation/distance_map.py
       - pipeline/stages/__init__.py
       - pipeline/stages/fleet.py
+      - pipeline/units.py
     params:
       - drives
       - comparison.reference_model
