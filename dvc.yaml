@@ -165,6 +165,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -219,6 +220,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -291,6 +293,7 @@ stages:
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
       - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -339,6 +342,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
       - pipeline/vehicle/tyre_stats.py
     params:

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +18,7 @@ from scipy.integrate import solve_ivp
 
 from pipeline.errors import InputError
 from pipeline.schema import WHEELS, load
+from pipeline.vehicle import integrate
 from pipeline.vehicle.full_car import full_car_model
 from pipeline.vehicle.integrate import road_input_matrix, simulate_inputs
 from pipeline.vehicle.parameters import VehicleParameters
@@ -399,3 +404,83 @@ def test_lift_off_with_two_percent_airborne_matches_event_reference(vehicle, bui
     assert error < 1e-4, error
     near_zero = np.abs(force) < 1e-6 * span
     assert np.all((result.airborne == airborne) | near_zero)
+
+
+@pytest.mark.parametrize("builder", [full_car_model, four_quarter_cars_model])
+def test_accelerations_follow_the_equations_of_motion_with_lift_off(vehicle, builder) -> None:
+    """``q''`` from ``M q'' = -K_s q - C_s q' + S^T (F - F_static)`` with the contact force
+    ``F`` (0 while airborne), written here from the equations, not from the mode matrices."""
+    dt = 0.00225
+    t = np.arange(1500) * dt
+    w = rough_road(len(t), 4, dt, 0.01, seed=13)
+    dw = np.gradient(w, dt, axis=0)
+    model = builder(vehicle)
+    result = simulate_road_input(model, t, w, dw)
+    assert 0.02 < result.airborne.mean() < 0.5
+    nd, nb = model.n_dof, model.n_body
+    off = np.zeros(model.n_wheels)
+    k_s, c_s = model.stiffness_matrix(off), model.damping_matrix(off)
+    q, qd = result.states[:, :nd], result.states[:, nd:]
+    kt, ct = model.tyre_stiffness_N_per_m, model.tyre_damping_Ns_per_m
+    f_lin = model.static_load_N + kt * (w - q[:, nb:]) + ct * (dw - qd[:, nb:])
+    contact_force = np.where(result.airborne, 0.0, f_lin)
+    force = -q @ k_s.T - qd @ c_s.T
+    force[:, nb:] += contact_force - model.static_load_N
+    expected = force / np.diag(model.mass_matrix())
+    scale = np.abs(expected).max(axis=0)
+    np.testing.assert_allclose(result.accelerations, expected, rtol=0, atol=1e-12 * scale.max())
+
+
+def test_series_fallback_to_python_step_agrees(vehicle, monkeypatch) -> None:
+    """A compiled sub-step series that does not converge hands its step to the Python
+    stepping; forced here on every switching step (3 terms at most), the result agrees."""
+    dt = 0.00225
+    t = np.arange(1500) * dt
+    w = rough_road(len(t), 4, dt, 0.008, seed=3)
+    model = full_car_model(vehicle)
+    compiled = simulate_inputs(model, dt, w)
+    monkeypatch.setattr(integrate, "_MAX_SERIES_TERMS", 3)
+    python_steps = []
+    python_step = integrate._step
+
+    def counted(*args):
+        python_steps.append(args[0])
+        return python_step(*args)
+
+    monkeypatch.setattr(integrate, "_step", counted)
+    fallback = simulate_inputs(full_car_model(vehicle), dt, w)
+    switching_steps = np.count_nonzero(np.diff(compiled.airborne, axis=0).any(axis=1))
+    assert len(python_steps) >= switching_steps >= 20
+    np.testing.assert_array_equal(fallback.airborne, compiled.airborne)
+    scale = np.ptp(compiled.contact_force_N)
+    np.testing.assert_allclose(
+        fallback.contact_force_N, compiled.contact_force_N, rtol=0, atol=1e-10 * scale
+    )
+
+
+def test_compiled_stepping_is_bit_reproducible_across_processes(vehicle) -> None:
+    """The same lift-off run in a fresh process (numba's kernel loaded from its cache or
+    compiled) gives the same bytes as in this one."""
+    dt = 0.00225
+    t = np.arange(2000) * dt
+    w = rough_road(len(t), 4, dt, 0.008, seed=3)
+    here = simulate_inputs(full_car_model(vehicle), dt, w)
+    assert here.airborne.any()
+    code = (
+        "import sys, hashlib, numpy as np, yaml\n"
+        "from pipeline.vehicle.parameters import VehicleParameters\n"
+        "from pipeline.vehicle.full_car import full_car_model\n"
+        "from pipeline.vehicle.integrate import simulate_inputs\n"
+        f"v = VehicleParameters.from_mapping(yaml.safe_load(open({str(SAMPLE)!r})), 'x')\n"
+        f"w = np.load(sys.argv[1])\n"
+        f"r = simulate_inputs(full_car_model(v), {dt!r}, w)\n"
+        "print(hashlib.sha256(r.states.tobytes() + r.airborne.tobytes()).hexdigest())\n"
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "road.npy"
+        np.save(path, w)
+        out = subprocess.run(
+            [sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True
+        )
+    digest = hashlib.sha256(here.states.tobytes() + here.airborne.tobytes()).hexdigest()
+    assert out.stdout.strip() == digest

@@ -47,9 +47,14 @@ Fast path. Within one contact mode the recursion is linear time invariant; it is
 the modal coordinates of ``Phi`` (``Phi = V diag(lambda) V^-1``) as ``n`` first-order complex
 recursions, with :func:`scipy.signal.lfilter` per mode for long windows and in closed-form
 blocks for all modes at once for short ones (the plain loop where ``V`` is badly conditioned).
-With lift-off enabled it runs in windows (16 steps after a switch, doubling), in whatever mode
-the wheels are in; the first sample whose contact condition disagrees with the mode (found
-vectorised) hands that one step to the switching refinement above.
+With lift-off enabled it runs in windows (16 steps, doubling) in the wheels' first mode until
+the first sample whose contact condition disagrees with the mode (found vectorised); from that
+step on the compiled stepping of :mod:`pipeline.vehicle.switching` (numba) takes the rest of
+the run: the same exact recursion sample by sample, the same switching refinement, with the
+sub-step trajectory as the Taylor series of the augmented exponential applied to its vector
+(about 0.2 us per step and 3 us per switch, against some 120 us per switch in Python). numba
+is imported, and its kernel compiled or loaded from its cache, only when a switch occurs. The
+plain-Python stepping (``fast=False``) is kept as the reference it is tested against.
 """
 
 from __future__ import annotations
@@ -67,6 +72,8 @@ from pipeline.errors import InputError
 Switching = Literal["refine", "sample"]
 
 _MAX_SWITCHES_PER_STEP = 16
+#: Most Taylor terms of a compiled sub-step trajectory (beyond: that step in Python).
+_MAX_SERIES_TERMS = 40
 #: Largest condition number of the eigenvector matrix accepted for the modal fast path.
 _MAX_MODAL_CONDITION = 1e8
 #: The same for modes with a wheel airborne (some are nearly defective).
@@ -718,24 +725,95 @@ def simulate_inputs(
             good = bad[0]  # rows k+1 .. k+good keep the mode
             contact[k + 1 : k + good + 1] = contact[k]
             k += good
-            window = _FIRST_WINDOW
+            # the first switch: the compiled stepping takes the rest of the run
+            _compiled_stepping(model, dt, x, contact, u, k, cf, df, switching)
+            break
         # one exact step with switching from sample k to k+1
         x[k + 1], contact[k + 1] = _step(
             model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching, fast
         )
         k += 1
 
-    force = x @ cf.T + u @ df.T
-    if lift_off:
-        force = np.where(contact, np.maximum(force, 0.0), 0.0)
+    linear_force = x @ cf.T + u @ df.T
+    force = np.where(contact, np.maximum(linear_force, 0.0), 0.0) if lift_off else linear_force
     return TimeResponse(
         states=x,
         contact_force_N=force,
         airborne=~contact,
         accelerations=(
-            _accelerations(model, x, u, contact) if accelerations else np.empty((len(x), 0))
+            _accelerations(model, x, u, contact, linear_force)
+            if accelerations
+            else np.empty((len(x), 0))
         ),
     )
+
+
+class _ModeTables:
+    """Per contact code ``p`` the matrices the compiled stepping needs, filled on demand."""
+
+    def __init__(self, model: LinearVehicleModel, dt: float) -> None:
+        n, m, modes = model.n_states, model.n_inputs, 1 << model.n_wheels
+        self.model, self.dt = model, dt
+        self.ready = np.zeros(modes, bool)
+        self.step_t = np.zeros((modes, n + 2 * m, n))
+        self.a_t = np.zeros((modes, n, n))
+        self.b_t = np.zeros((modes, m, n))
+
+    def prepare(self, code: int) -> None:
+        pattern = tuple(bool(code >> i & 1) for i in range(self.model.n_wheels))
+        mode = self.model.discrete(pattern, self.dt)
+        self.step_t[code] = np.hstack([mode.phi, mode.gamma0, mode.gamma1]).T
+        self.a_t[code] = mode.a.T
+        self.b_t[code] = mode.b.T
+        self.ready[code] = True
+
+
+def _compiled_stepping(
+    model: LinearVehicleModel,
+    dt: float,
+    x: np.ndarray,
+    contact: np.ndarray,
+    u: np.ndarray,
+    k: int,
+    cf: np.ndarray,
+    df: np.ndarray,
+    switching: Switching,
+) -> None:
+    """Rows ``k + 1 ..`` of ``x`` and ``contact`` by the compiled stepping with lift-off
+    (:mod:`pipeline.vehicle.switching`; imported here, at the first contact switch, so that
+    runs without one never import or compile numba)."""
+    from pipeline.vehicle import switching as compiled
+
+    key = ("switching", float(dt))
+    tables = model._cache.get(key)
+    if tables is None:
+        tables = _ModeTables(model, dt)
+        model._cache[key] = tables
+    n_samples = len(x)
+    while k < n_samples - 1:
+        k, status = compiled.run(
+            x,
+            contact,
+            u,
+            k,
+            dt,
+            cf,
+            df,
+            tables.ready,
+            tables.step_t,
+            tables.a_t,
+            tables.b_t,
+            switching == "refine",
+            _MAX_SWITCHES_PER_STEP,
+            _MAX_SERIES_TERMS,
+        )
+        if status == compiled.PYTHON_STEP:
+            x[k + 1], contact[k + 1] = _step(
+                model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, True, switching, True
+            )
+            k += 1
+        elif status >= 0:
+            tables.prepare(status)
 
 
 def _step(
@@ -791,17 +869,24 @@ def _step(
 
 
 def _accelerations(
-    model: LinearVehicleModel, x: np.ndarray, u: np.ndarray, contact: np.ndarray
+    model: LinearVehicleModel,
+    x: np.ndarray,
+    u: np.ndarray,
+    contact: np.ndarray,
+    linear_force: np.ndarray,
 ) -> np.ndarray:
-    nd = model.n_dof
-    if contact.all():
-        a, b = model.state_space()
-        return x @ a[nd:].T + u @ b[nd:].T
-    acc = np.empty((len(x), nd))
-    patterns, index = np.unique(contact, axis=0, return_inverse=True)
-    index = np.ravel(index)
-    for p, pattern in enumerate(patterns):
-        rows = index == p
-        a, b = model.state_space(tuple(bool(c) for c in pattern))
-        acc[rows] = x[rows] @ a[nd:].T + u[rows] @ b[nd:].T
+    """DOF accelerations ``q''`` (N, n_dof) of the states in their contact modes.
+
+    All rows by the all-contact mode; an airborne wheel's own unsprung acceleration then
+    loses its tyre force: it differs from the contact mode's by ``-F_lin,i / m_u,i`` exactly
+    (the mode's tyre stiffness, damping and road input act on that row only, and the airborne
+    row carries ``-F_static,i`` instead).
+    """
+    nd, nb = model.n_dof, model.n_body
+    a, b = model.state_space()
+    acc = x @ a[nd:].T + u @ b[nd:].T
+    airborne = ~contact
+    if airborne.any():
+        unsprung = acc[:, nb:]
+        unsprung[airborne] -= (linear_force / model.unsprung_mass_kg)[airborne]
     return acc
