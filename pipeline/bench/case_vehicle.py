@@ -14,9 +14,20 @@ Lift-off: the same road scaled by ``LIFT_OFF_ROAD_SCALE`` (so that >= 2 % of the
 are airborne), the 7-DOF with lift-off against without, in the same run
 (``liftoff_cost_ratio``, target <= 1.5), and against a solve_ivp reference with the unilateral
 contact force in its right-hand side (``liftoff_relative_diff``, target <= 1e-4 of the range).
+Lift-off switching runs compiled (numba, imported at the first switch): its one-off cost in a
+fresh process, on a small run with one wheel flying, is measured in two fresh processes sharing
+an empty numba cache folder - the first compiles (``liftoff_compile_s``), the second loads the
+kernel from that cache (``liftoff_cached_start_s``); each the first call's time minus the same
+call's time once warm (numba's import included), wall and CPU.
 """
 
 from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
 
 import numpy as np
 import scipy.signal
@@ -164,6 +175,53 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
     }
 
 
+#: A fresh process: the first lift-off run (one wheel over a 50 mm pothole) against the same
+#: run once warm; JSON of the differences (wall and CPU seconds) on stdout.
+_FIRST_CALL = """
+import json, sys, time
+import numpy as np
+from pipeline.bench.case_vehicle import bench_vehicle
+from pipeline.vehicle.full_car import full_car_model
+from pipeline.vehicle.integrate import simulate_inputs
+w = np.zeros((400, 4))
+w[100:110, 0] = -0.05
+def once():
+    wall, cpu = time.perf_counter(), time.process_time()
+    r = simulate_inputs(full_car_model(bench_vehicle()), 0.002, w)
+    assert r.airborne.any()
+    return time.perf_counter() - wall, time.process_time() - cpu
+first, warm = once(), once()
+print(json.dumps({"wall_s": first[0] - warm[0], "cpu_s": first[1] - warm[1],
+                  "numba_loaded": "numba" in sys.modules}))
+"""
+
+
+def first_call_cost() -> dict:
+    """One-off cost of the compiled lift-off switching in fresh processes (module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        costs = []
+        for _ in range(2):  # compile into the empty cache, then load from it
+            done = subprocess.run(
+                [sys.executable, "-c", _FIRST_CALL],
+                capture_output=True,
+                text=True,
+                env=env,
+                check=True,
+            )
+            costs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    import numba
+
+    return {
+        "numba": numba.__version__,
+        "compile_s": costs[0]["wall_s"],
+        "compile_cpu_s": costs[0]["cpu_s"],
+        "cached_start_s": costs[1]["wall_s"],
+        "cached_start_cpu_s": costs[1]["cpu_s"],
+        "numba_loaded": bool(costs[0]["numba_loaded"] and costs[1]["numba_loaded"]),
+    }
+
+
 def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time ours and the RK45 baseline for the full car and the quarter cars."""
     length_m = 200.0 if quick else 2000.0
@@ -177,6 +235,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
     full = _case(vehicle, "full_car", time_s, distance_m, profile, repeats)
     quarter = _case(vehicle, "quarter_car", time_s, distance_m, profile, repeats)
     lift = _lift_off_case(vehicle, time_s, distance_m, profile, repeats)
+    lift["first_call"] = first_call_cost()
     return {
         "case": "vehicle",
         "n_samples": int(n_samples),
@@ -198,6 +257,8 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
         "liftoff_us_per_step": lift["us_per_step"],
         "liftoff_relative_diff": lift["relative_diff"],
         "liftoff_airborne_fraction": lift["airborne_fraction_wheel_samples"],
+        "liftoff_compile_s": lift["first_call"]["compile_s"],
+        "liftoff_cached_start_s": lift["first_call"]["cached_start_s"],
         "target_liftoff_cost_ratio": TARGET_LIFTOFF_COST_RATIO,
         "liftoff": lift,
     }

@@ -85,7 +85,7 @@ _SHORT_WINDOW = 512
 _MAX_BLOCKS = 8
 #: Largest growth ``|lam|^-t`` allowed inside one closed-form block.
 _MAX_BLOCK_GROWTH = 1e3
-#: First window after a switch (steps); doubled after every window without a switch.
+#: First window of the fast path (steps); doubled after every window without a switch.
 _FIRST_WINDOW = 16
 _LONGEST_WINDOW = 1 << 16
 _GROWTH = 2
@@ -724,13 +724,12 @@ def simulate_inputs(
                 continue
             good = bad[0]  # rows k+1 .. k+good keep the mode
             contact[k + 1 : k + good + 1] = contact[k]
-            k += good
             # the first switch: the compiled stepping takes the rest of the run
-            _compiled_stepping(model, dt, x, contact, u, k, cf, df, switching)
+            _compiled_stepping(model, dt, x, contact, u, k + good, cf, df, switching)
             break
-        # one exact step with switching from sample k to k+1
+        # the plain reference: one exact step with switching from sample k to k+1
         x[k + 1], contact[k + 1] = _step(
-            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching, fast
+            model, dt, x[k], contact[k], u[k], u[k + 1], cf, df, lift_off, switching
         )
         k += 1
 
