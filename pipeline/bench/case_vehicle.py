@@ -28,6 +28,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 import scipy.signal
@@ -136,8 +137,9 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
     """Cost of lift-off switching on the bench road scaled until >= 2 % of samples fly.
 
     Same road, same 7-DOF model: ``simulate_on_profile`` with lift-off against without it
-    (the linear path), both timed here; agreement against solve_ivp (RK45, rtol 1e-8) with the
-    contact force ``max(F_lin, 0)`` in the right-hand side, over the first 4000 steps.
+    (the linear path), both timed here, interleaved (median of each); agreement against
+    solve_ivp (RK45, rtol 1e-8) with the contact force ``max(F_lin, 0)`` in the right-hand
+    side, over the first 4000 steps.
     """
     px, left, right = profile
     scale = LIFT_OFF_ROAD_SCALE
@@ -149,8 +151,16 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
         )
 
     run_it(True)  # warm-up (mode matrices are cached per model build, not across calls)
-    with_s, lifted = median_time(lambda: run_it(True), max(repeats, 1) * 3)
-    without_s, _ = median_time(lambda: run_it(False), max(repeats, 1) * 3)
+    # interleaved, so that a change of the machine's load hits both alike
+    with_times, without_times = [], []
+    for _ in range(max(repeats, 1) * 3):
+        start = time.perf_counter()
+        lifted = run_it(True)
+        with_times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        run_it(False)
+        without_times.append(time.perf_counter() - start)
+    with_s, without_s = float(np.median(with_times)), float(np.median(without_times))
     model = build_model(vehicle, "full_car")
     height, rate = point_contact_input(vehicle.wheelbase_m, time_s, distance_m, px, left, right)
     n_ref = min(len(time_s), 4001)
