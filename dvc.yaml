@@ -171,6 +171,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -227,6 +228,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -274,6 +276,7 @@ stages:
       - pipeline/vehicle/full_car.py
       - pipeline/vehicle/integrate.py
       - pipeline/vehicle/parameters.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
     params:
       - drives
@@ -360,6 +363,7 @@ stages:
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
       - pipeline/vehicle/simulate.py
+      - pipeline/vehicle/switching.py
       - pipeline/vehicle/tyre.py
       - pipeline/vehicle/tyre_stats.py
     params:

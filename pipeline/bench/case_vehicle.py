@@ -14,9 +14,21 @@ Lift-off: the same road scaled by ``LIFT_OFF_ROAD_SCALE`` (so that >= 2 % of the
 are airborne), the 7-DOF with lift-off against without, in the same run
 (``liftoff_cost_ratio``, target <= 1.5), and against a solve_ivp reference with the unilateral
 contact force in its right-hand side (``liftoff_relative_diff``, target <= 1e-4 of the range).
+Lift-off switching runs compiled (numba, imported at the first switch): its one-off cost in a
+fresh process, on a small run with one wheel flying, is measured in two fresh processes sharing
+an empty numba cache folder - the first compiles (``liftoff_compile_s``), the second loads the
+kernel from that cache (``liftoff_cached_start_s``); each the first call's time minus the same
+call's time once warm (numba's import included), wall and CPU.
 """
 
 from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
 
 import numpy as np
 import scipy.signal
@@ -126,8 +138,9 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
     """Cost of lift-off switching on the bench road scaled until >= 2 % of samples fly.
 
     Same road, same 7-DOF model: ``simulate_on_profile`` with lift-off against without it
-    (the linear path), both timed here; agreement against solve_ivp (RK45, rtol 1e-8) with the
-    contact force ``max(F_lin, 0)`` in the right-hand side, over the first 4000 steps.
+    (the linear path), both timed here, interleaved (median of each); agreement against
+    solve_ivp (RK45, rtol 1e-8) with the contact force ``max(F_lin, 0)`` in the right-hand
+    side, over the first 4000 steps.
     """
     px, left, right = profile
     scale = LIFT_OFF_ROAD_SCALE
@@ -139,8 +152,16 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
         )
 
     run_it(True)  # warm-up (mode matrices are cached per model build, not across calls)
-    with_s, lifted = median_time(lambda: run_it(True), max(repeats, 1) * 3)
-    without_s, _ = median_time(lambda: run_it(False), max(repeats, 1) * 3)
+    # interleaved, so that a change of the machine's load hits both alike
+    with_times, without_times = [], []
+    for _ in range(max(repeats, 1) * 3):
+        start = time.perf_counter()
+        lifted = run_it(True)
+        with_times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        run_it(False)
+        without_times.append(time.perf_counter() - start)
+    with_s, without_s = float(np.median(with_times)), float(np.median(without_times))
     model = build_model(vehicle, "full_car")
     height, rate = point_contact_input(vehicle.wheelbase_m, time_s, distance_m, px, left, right)
     n_ref = min(len(time_s), 4001)
@@ -165,6 +186,53 @@ def _lift_off_case(vehicle, time_s, distance_m, profile, repeats) -> dict:
     }
 
 
+#: A fresh process: the first lift-off run (one wheel over a 50 mm pothole) against the same
+#: run once warm; JSON of the differences (wall and CPU seconds) on stdout.
+_FIRST_CALL = """
+import json, sys, time
+import numpy as np
+from pipeline.bench.case_vehicle import bench_vehicle
+from pipeline.vehicle.full_car import full_car_model
+from pipeline.vehicle.integrate import simulate_inputs
+w = np.zeros((400, 4))
+w[100:110, 0] = -0.05
+def once():
+    wall, cpu = time.perf_counter(), time.process_time()
+    r = simulate_inputs(full_car_model(bench_vehicle()), 0.002, w)
+    assert r.airborne.any()
+    return time.perf_counter() - wall, time.process_time() - cpu
+first, warm = once(), once()
+print(json.dumps({"wall_s": first[0] - warm[0], "cpu_s": first[1] - warm[1],
+                  "numba_loaded": "numba" in sys.modules}))
+"""
+
+
+def first_call_cost() -> dict:
+    """One-off cost of the compiled lift-off switching in fresh processes (module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        costs = []
+        for _ in range(2):  # compile into the empty cache, then load from it
+            done = subprocess.run(
+                [sys.executable, "-c", _FIRST_CALL],
+                capture_output=True,
+                text=True,
+                env=env,
+                check=True,
+            )
+            costs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    import numba
+
+    return {
+        "numba": numba.__version__,
+        "compile_s": costs[0]["wall_s"],
+        "compile_cpu_s": costs[0]["cpu_s"],
+        "cached_start_s": costs[1]["wall_s"],
+        "cached_start_cpu_s": costs[1]["cpu_s"],
+        "numba_loaded": bool(costs[0]["numba_loaded"] and costs[1]["numba_loaded"]),
+    }
+
+
 def run(repeats: int = 3, quick: bool = False) -> dict:
     """Time ours and the RK45 baseline for the full car and the quarter cars."""
     length_m = 200.0 if quick else 2000.0
@@ -178,6 +246,7 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
     full = _case(vehicle, "full_car", time_s, distance_m, profile, repeats)
     quarter = _case(vehicle, "quarter_car", time_s, distance_m, profile, repeats)
     lift = _lift_off_case(vehicle, time_s, distance_m, profile, repeats)
+    lift["first_call"] = first_call_cost()
     return {
         "case": "vehicle",
         "n_samples": int(n_samples),
@@ -199,6 +268,8 @@ def run(repeats: int = 3, quick: bool = False) -> dict:
         "liftoff_us_per_step": lift["us_per_step"],
         "liftoff_relative_diff": lift["relative_diff"],
         "liftoff_airborne_fraction": lift["airborne_fraction_wheel_samples"],
+        "liftoff_compile_s": lift["first_call"]["compile_s"],
+        "liftoff_cached_start_s": lift["first_call"]["cached_start_s"],
         "target_liftoff_cost_ratio": TARGET_LIFTOFF_COST_RATIO,
         "liftoff": lift,
     }
