@@ -496,6 +496,7 @@ stages:
       - pipeline/vehicle/modal.py
       - pipeline/vehicle/parameters.py
       - pipeline/vehicle/quarter_car.py
+      - pipeline/vehicle/switching.py
     params:
       - drives
       - comparison
