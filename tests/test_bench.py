@@ -134,3 +134,78 @@ def test_a_stage_imports_only_its_command_module():
     assert modules == "['pipeline.commands.stage']"
     assert heavy == "False False"
     assert "stage" in COMMANDS
+
+
+# the profile view and the end-to-end floors ------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_floor_graph_is_the_stage_graph_with_bare_python_starts():
+    import yaml
+
+    from pipeline.bench.case_end_to_end import FLOOR_COMMAND, floor_dvc_yaml
+
+    real = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    floor = yaml.safe_load(floor_dvc_yaml((ROOT / "dvc.yaml").read_text()))
+    assert list(floor["stages"]) == list(real["stages"])
+    for name, stage in real["stages"].items():
+        other = floor["stages"][name]
+        assert other["cmd"] == FLOOR_COMMAND
+        assert other["deps"] == stage["deps"] and other.get("params") == stage.get("params")
+        for key in ("outs", "metrics"):
+            entries = stage.get(key, [])
+            paths = [e if isinstance(e, str) else next(iter(e)) for e in entries]
+            assert [next(iter(e)) for e in other.get(key, [])] == paths
+            for entry, original in zip(other.get(key, []), entries, strict=True):
+                options = next(iter(entry.values()))
+                assert options["persist"] is True  # the real run's outputs are not deleted
+                if isinstance(original, dict):  # cache: false and the like are kept
+                    kept = {k: v for k, v in options.items() if k != "persist"}
+                    was = {k: v for k, v in (next(iter(original.values())) or {}).items()}
+                    was.pop("persist", None)
+                    assert kept == was
+    assert floor["plots"] == real["plots"]
+
+
+def test_profile_runs_a_stage_in_its_own_process(tmp_path):
+    from pipeline.bench import profile
+    from pipeline.io.workspace import copy_repository
+
+    work = copy_repository(ROOT, tmp_path / "repo", commit=False)
+    row = profile.profile_stage(work, "calibrate", "*")
+    assert row["stage"] == "calibrate" and row["drive"] == "*"
+    assert 0 < row["import_s"] < row["startup_s"] < row["wall_s"]
+    assert row["run_s"] > 0 and row["cpu_s"] > 0 and 20 < row["peak_rss_mb"] < 4096
+    assert row["startup_s"] == pytest.approx(row["wall_s"] - row["run_s"])
+    assert (work / "processed" / "calibration" / "fits.parquet").is_file()
+    rows = [row, {**row, "wall_s": 1.0, "peak_rss_mb": 1e4}]
+    totals = profile.totals(rows)
+    assert totals["calibrate"]["wall_s"] == pytest.approx(row["wall_s"] + 1.0)
+    assert totals["calibrate"]["peak_rss_mb"] == 1e4
+    lines = profile.table(rows)
+    assert len(lines) == 3 and lines[0].split()[:2] == ["stage", "drive"]
+    assert lines[1].split()[:2] == ["calibrate", "*"]
+
+
+def test_read_raw_reads_every_channel_of_an_mdf4_drive(tmp_path):
+    import yaml
+    from asammdf import MDF, Signal
+
+    from pipeline.bench.case_end_to_end import read_raw
+
+    folder = tmp_path / "raw" / "drives" / "d"
+    folder.mkdir(parents=True)
+    t = np.arange(0.0, 2.0, 0.001)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.sin(t), t, name=f"{w}_V", unit="V") for w in "ABCD"], comment="s")
+    mdf.append([Signal(t[::20] * 3.6, t[::20], name="v", unit="km/h")], comment="speed")
+    mdf.save(folder / "drive.mf4")
+    mdf.close()
+    (folder / "road.csv").write_text("distance_m,l,r\n0,0,0\n1,0,0\n")
+    meta = {"strain": {"file": "drive.mf4"}, "speed": {"file": "drive.mf4"}}
+    meta["road"] = {"file": "road.csv"}
+    (folder / "drive.yaml").write_text(yaml.safe_dump(meta))
+    read = read_raw(tmp_path, "d")
+    assert read["read_s"] > 0 and read["read_peak_rss_bytes"] > 0
+    # every channel of both groups (masters included) and the survey table
+    assert read["read_arrays"] == 5 + 2 + 1

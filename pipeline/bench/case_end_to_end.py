@@ -8,9 +8,19 @@ tree's largest process, from ``getrusage(RUSAGE_CHILDREN)`` of a small wrapper):
 - ``python -m pipeline run --drive ID`` on synthetic drives (``synth drive --length-scale S``,
   sections of 2000 S m) of 1x, 4x and 16x the sample length; ``scaling_exponent`` is the slope
   k of log(wall time) against log(drive length), time ~ length^k;
+- ``dvc_floor_s``: ``dvc repro -f`` of the same stage graph (same deps, outs and params, the
+  outputs of the real run in place) with every command replaced by a bare ``python -c pass``:
+  the cost of orchestration alone; ``sample_repro_s`` (= ``ours_s``) over it is
+  ``repro_floor_ratio`` (goal <= 4), both measured in the same run;
 - the same on a drive of about one hour at 1 kHz with four strain channels, read from one
   ASAM MDF4 file as a vehicle logger writes it (strain at 1 kHz, speed at 50 Hz and GPS at
-  10 Hz, each in its own channel group; :func:`to_mdf4`): ``one_hour_peak_rss_bytes``.
+  10 Hz, each in its own channel group; :func:`to_mdf4`): ``one_hour_s``,
+  ``one_hour_peak_rss_bytes`` / ``one_hour_peak_rss_mb``, and ``one_hour_read_s``, a fresh
+  process reading every channel of that MDF4 file and the survey into memory (the floor of
+  any ingest); ``one_hour_read_ratio`` = ``one_hour_s / one_hour_read_s`` (goal <= 10).
+
+Each measurement carries the machine's 1-minute load average when it started
+(``load_average``): the machine may be shared, and only ratios measured in the same run travel.
 
 ``quick`` skips DVC and the one-hour drive and uses drives of 0.25x, 0.5x and 1x, at 1 kHz for
 the memory figure of the largest; its figures are not comparable with the targets.
@@ -137,12 +147,18 @@ def synth_drive(work: Path, drive_id: str, scale: float, rate_hz: float) -> dict
 
 def run_drive(work: Path, drive_id: str, repeats: int) -> dict[str, Any]:
     """``run --drive`` ``repeats`` times: median wall time, peak RSS, per-stage seconds."""
-    runs = [measure(_python_pipeline("run", "--drive", drive_id), work) for _ in range(repeats)]
+    from pipeline.bench.profile import load_average
+
+    loads, runs = [], []
+    for _ in range(repeats):
+        loads.append(load_average())
+        runs.append(measure(_python_pipeline("run", "--drive", drive_id), work))
     walls = [run["wall_s"] for run in runs]
     best = runs[int(np.argsort(walls)[len(walls) // 2])]
     return {
         "wall_s": float(np.median(walls)),
         "wall_s_all": walls,
+        "load_average": loads,
         "peak_rss_bytes": max(run["peak_rss_bytes"] for run in runs),
         "stage_s": stage_times(best["stdout"]),
     }
@@ -222,18 +238,129 @@ def to_mdf4(work: Path, drive_id: str) -> dict[str, Any]:
     }
 
 
-def _repro(work: Path, repeats: int) -> dict[str, Any]:
+def _dvc() -> str:
     dvc = str(Path(sys.executable).with_name("dvc"))
     if not Path(dvc).exists():
         dvc = shutil.which("dvc") or "dvc"
+    return dvc
+
+
+def _repro(work: Path, repeats: int) -> dict[str, Any]:
+    from pipeline.bench.profile import load_average
+
+    dvc = _dvc()
     first = measure([dvc, "repro"], work)
-    forced = [measure([dvc, "repro", "-f"], work) for _ in range(repeats)]
+    loads, forced = [], []
+    for _ in range(repeats):
+        loads.append(load_average())
+        forced.append(measure([dvc, "repro", "-f"], work))
     walls = [run["wall_s"] for run in forced]
     return {
         "first_repro_s": first["wall_s"],
         "repro_f_s_all": walls,
+        "repro_load_average": loads,
         "ours_s": float(np.median(walls)),
+        "sample_repro_s": float(np.median(walls)),
         "peak_rss_bytes": max(run["peak_rss_bytes"] for run in [first, *forced]),
+    }
+
+
+#: The command of every stage in the orchestration floor: a bare Python start.
+FLOOR_COMMAND = "python -c pass"
+
+
+def floor_dvc_yaml(text: str) -> str:
+    """``dvc.yaml`` with every stage's command a bare Python start and every out persistent.
+
+    Deps, params, outs and metrics stay (DVC hashes and caches the same files); outs are made
+    ``persist: true`` so that DVC does not delete the real run's outputs before a command that
+    does not write them.
+    """
+    import yaml
+
+    data = yaml.safe_load(text)
+    for stage in data["stages"].values():
+        stage["cmd"] = FLOOR_COMMAND
+        for key in ("outs", "metrics"):
+            entries = []
+            for entry in stage.get(key, []):
+                if isinstance(entry, str):
+                    entry = {entry: {}}
+                path, options = next(iter(entry.items()))
+                entries.append({path: {**(options or {}), "persist": True}})
+            if entries:
+                stage[key] = entries
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def _floor(work: Path, repeats: int) -> dict[str, Any]:
+    """``dvc repro -f`` of the floor graph (:func:`floor_dvc_yaml`) in ``work``, whose outputs
+    exist (a real repro ran there); dvc.yaml and dvc.lock are restored afterwards."""
+    from pipeline.bench.profile import load_average
+
+    dvc = _dvc()
+    saved = {name: (work / name).read_bytes() for name in ("dvc.yaml", "dvc.lock")}
+    try:
+        (work / "dvc.yaml").write_text(floor_dvc_yaml(saved["dvc.yaml"].decode()))
+        measure([dvc, "repro", "-f"], work)  # untimed: DVC records the new commands once
+        loads, walls = [], []
+        for _ in range(repeats):
+            loads.append(load_average())
+            walls.append(measure([dvc, "repro", "-f"], work)["wall_s"])
+    finally:
+        for name, data in saved.items():
+            (work / name).write_bytes(data)
+    return {
+        "dvc_floor_s": float(np.median(walls)),
+        "dvc_floor_s_all": walls,
+        "dvc_floor_load_average": loads,
+    }
+
+
+# Reads every channel of every MDF file and every other file of a drive into memory.
+_READ_RAW = r"""
+import sys, yaml
+from pathlib import Path
+import numpy as np
+folder = Path(sys.argv[1])
+meta = yaml.safe_load((folder / "drive.yaml").read_text())
+files = sorted({meta[key]["file"] for key in ("strain", "speed", "road")})
+kept = []
+for name in files:
+    path = folder / name
+    if path.suffix.lower() in (".mf4", ".mdf", ".dat"):
+        from asammdf import MDF
+        with MDF(path) as mdf:
+            for group, channels in enumerate(mdf.groups):
+                for index in range(len(channels.channels)):
+                    signal = mdf.get(group=group, index=index)
+                    kept.append((np.asarray(signal.samples), np.asarray(signal.timestamps)))
+    elif path.suffix.lower() in (".parquet", ".pq"):
+        import pandas as pd
+        kept.append(pd.read_parquet(path))
+    elif path.suffix.lower() in (".csv", ".txt"):
+        import pandas as pd
+        kept.append(pd.read_csv(path))
+    else:
+        kept.append(path.read_bytes())
+print(len(kept))
+"""
+
+
+def read_raw(work: Path, drive_id: str) -> dict[str, Any]:
+    """A fresh process reading drive ``drive_id``'s raw files into memory (every channel of
+    an MDF file, every column of a table): its wall time and peak RSS."""
+    from pipeline.bench.profile import load_average
+    from pipeline.paths import Paths
+
+    load = load_average()
+    folder = Paths.at(work).drive_dir(drive_id)
+    measured = measure([sys.executable, "-c", _READ_RAW, str(folder)], work)
+    return {
+        "read_arrays": int(measured["stdout"].strip().splitlines()[-1]),
+        "read_s": measured["wall_s"],
+        "read_peak_rss_bytes": measured["peak_rss_bytes"],
+        "read_load_average": load,
     }
 
 
@@ -257,6 +384,29 @@ def _sample_size(work: Path) -> dict[str, Any]:
     paths = Paths.at(work)
     drives = yaml.safe_load(paths.params.read_text())["drives"]
     return {"sample_drives": list(drives)}
+
+
+def one_hour(work: Path, scale: float, rate_hz: float = ONE_HOUR_RATE_HZ) -> dict[str, Any]:
+    """The one-hour drive (``scale`` x the sample length at ``rate_hz``) as one MDF4 file:
+    synthesised, rewritten (:func:`to_mdf4`), read into memory (:func:`read_raw`) and run
+    once (``run --drive``)."""
+    drive_id = "bench-one-hour-1khz"
+    drive = synth_drive(work, drive_id, scale, rate_hz)
+    drive.update(to_mdf4(work, drive_id))
+    drive.update(read_raw(work, drive_id))
+    drive.update(run_drive(work, drive_id, 1))
+    return drive
+
+
+def one_hour_keys(drive: dict[str, Any]) -> dict[str, Any]:
+    """The one-hour figures of the Must-show list from :func:`one_hour`'s result."""
+    return {
+        "one_hour_s": drive["wall_s"],
+        "one_hour_read_s": drive["read_s"],
+        "one_hour_read_ratio": drive["wall_s"] / drive["read_s"],
+        "one_hour_peak_rss_bytes": drive["peak_rss_bytes"],
+        "one_hour_peak_rss_mb": drive["peak_rss_bytes"] / 2**20,
+    }
 
 
 def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -> dict[str, Any]:
@@ -285,6 +435,8 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
             result.update(ours_s=None, repro="skipped (quick)")
         else:
             result.update(_repro(work, min(repeats, 2)))
+            result.update(_floor(work, min(repeats, 2)))
+            result["repro_floor_ratio"] = result["sample_repro_s"] / result["dvc_floor_s"]
         drives = []
         for scale in scales:
             drive_id = f"bench-scale-{scale:g}x"
@@ -303,11 +455,10 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
             scale = scales[-1]
         else:
             scale = round(float((ONE_HOUR_S - intercept) / slope), 3)
-        drive = synth_drive(work, "bench-one-hour-1khz", scale, ONE_HOUR_RATE_HZ)
-        drive.update(to_mdf4(work, "bench-one-hour-1khz"))
-        drive.update(run_drive(work, "bench-one-hour-1khz", 1))
+        drive = one_hour(work, scale)
         result["high_rate_drive"] = drive
-        result["one_hour_peak_rss_bytes"] = None if quick else drive["peak_rss_bytes"]
+        if not quick:
+            result.update(one_hour_keys(drive))
     result["n_strain_samples"] = [d["n_strain_samples"] for d in drives]
     result["length_m"] = lengths
     return result

@@ -24,6 +24,9 @@ from typing import Any
 #: Cases in the order they run (the cheap ones first).
 CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "identify", "road_estimate", "end_to_end")
 
+#: Cases run only when named (``bench profile``): views that explain others, without targets.
+VIEWS: tuple[str, ...] = ("profile",)
+
 #: Environment variables that set the BLAS / OpenMP thread counts.
 THREAD_VARIABLES: tuple[str, ...] = (
     "OPENBLAS_NUM_THREADS",
@@ -77,6 +80,27 @@ TARGETS: tuple[Target, ...] = (
         "peak RSS of run --drive, one-hour drive at 1 kHz, 4 channels (2 GB)",
     ),
     Target("end_to_end", "ours_s", "<=", 60.0, "dvc repro -f of the sample drives, s (2 cores)"),
+    Target(
+        "end_to_end",
+        "repro_floor_ratio",
+        "<=",
+        4.0,
+        "dvc repro -f of the samples / of the same graph with bare Python starts (same run)",
+    ),
+    Target(
+        "end_to_end",
+        "one_hour_read_ratio",
+        "<=",
+        10.0,
+        "run --drive of the one-hour MDF4 drive / reading its raw files into memory",
+    ),
+    Target(
+        "end_to_end",
+        "one_hour_peak_rss_mb",
+        "<=",
+        1024.0,
+        "peak RSS of run --drive, one-hour drive at 1 kHz from one MDF4 file, MiB",
+    ),
     Target("identify", "ratio", "<=", 5.0, "identify vs the simulate stage, one 10 km drive"),
 )
 

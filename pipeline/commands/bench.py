@@ -1,6 +1,9 @@
 """``bench [CASE ...] [--quick] [--repeats N] [--json]``: time the pipeline against baselines.
 
-Cases: ``iri``, ``vehicle``, ``kalman`` and ``end_to_end`` (all by default). Each case times
+Cases: ``iri``, ``vehicle``, ``kalman``, ``identify``, ``road_estimate`` and ``end_to_end`` (all by
+default); ``profile`` (run only when named) runs every stage for one drive at a time in its own
+process and prints per stage and drive the wall, start-up, import, run and CPU time and the
+peak RSS. Each case times
 our code and its baseline side by side in the same run, repeated, median reported; the results,
 the machine facts and each target with met / not met are written to ``reports/bench.json``
 after each case (``complete`` is false until the last one has run). ``end_to_end`` copies the
@@ -11,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.bench.runner import CASES, run_benchmarks, target_lines
+from pipeline.bench.runner import CASES, VIEWS, run_benchmarks, target_lines
 from pipeline.errors import InputError
 from pipeline.paths import Paths
 
@@ -24,7 +27,10 @@ def add_parser(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
-        "cases", nargs="*", metavar="CASE", help=f"cases to run (default all: {' '.join(CASES)})"
+        "cases",
+        nargs="*",
+        metavar="CASE",
+        help=f"cases to run (default all: {' '.join(CASES)}; also: {' '.join(VIEWS)})",
     )
     parser.add_argument("--quick", action="store_true", help="small work, for a smoke run")
     parser.add_argument("--repeats", type=int, default=3, help="timed repetitions (median)")
@@ -36,9 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.io.atomic import write_json
 
     names = list(dict.fromkeys(args.cases)) or list(CASES)
-    unknown = [name for name in names if name not in CASES]
+    unknown = [name for name in names if name not in CASES + VIEWS]
     if unknown:
-        raise InputError("CASE", "", f"one of {', '.join(CASES)}", ", ".join(unknown))
+        raise InputError("CASE", "", f"one of {', '.join(CASES + VIEWS)}", ", ".join(unknown))
     if args.repeats < 1:
         raise InputError("--repeats", "", "a positive integer", str(args.repeats))
     if "kalman" in names:
@@ -65,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(paths.bench_json.read_text(encoding="utf-8"), end="")
     else:
+        for case in payload["cases"].values():
+            for line in case.get("table", []) if case.get("status") == "ok" else []:
+                print(line)
         for line in target_lines(payload):
             print(line)
         print(f"wrote {paths.bench_json}")

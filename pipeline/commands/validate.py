@@ -4,11 +4,19 @@ The folder may be anywhere: in ``raw/drives`` of a repository (whose vehicles an
 are then used), or outside, e.g. fresh from the car, checked against the vehicles and
 calibrations of the repository at ``--root`` before it is copied into ``raw/drives``. Nothing
 is written, anywhere.
+
+Besides ingest's checks, the static wheel-load check of stage ``loads`` runs (the four gauges'
+sum at the first standstill against the vehicle's weight plus ``payload_kg``, within
+``ingest.max_static_load_error``): each gauge's session valid on the drive date is fitted in
+memory with the ``calibration`` settings, as stage ``calibrate`` fits it.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,8 +57,11 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
-    """The gauge has a valid session on or before the drive date; recorded fits are readable."""
+def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> Path:
+    """The gauge has a valid session on or before the drive date; recorded fits are readable.
+
+    Returns the session file valid on the drive date.
+    """
     from pipeline.io.calibration import read_gauge_fits, read_session, session_date
 
     gauge_dir = paths.gauge_dir(gauge)
@@ -77,6 +88,49 @@ def _check_gauge(paths: Paths, meta, wheel: str, gauge: str) -> None:
     fits = paths.calibration_json(gauge)
     if fits.is_file():
         read_gauge_fits(fits)
+    return usable[-1]
+
+
+@functools.lru_cache(maxsize=64)
+def _fit_cached(session: str, digest: str, gauge: str, settings):
+    from pipeline.calibration.fit import fit_session
+    from pipeline.io.calibration import SESSION_ROW_OFFSET, read_session, session_date
+
+    del digest  # part of the cache key only: the session file's content
+    return fit_session(
+        read_session(session),
+        source=session,
+        settings=settings,
+        gauge_id=gauge,
+        session_date=session_date(session),
+        row_offset=SESSION_ROW_OFFSET,
+    )
+
+
+def _fit_in_memory(session: Path, gauge: str, settings):
+    """The calibration fit of one session file, as stage ``calibrate`` makes it (not written;
+    kept for the process, keyed by the file's content, for repeated validations)."""
+    digest = hashlib.sha256(session.read_bytes()).hexdigest()
+    return _fit_cached(str(session), digest, gauge, settings)
+
+
+def _check_static_load(paths: Paths, config, drive_id: str, result, sessions) -> None:
+    """Stage ``loads``' static wheel-load check on the ingest result, writing nothing."""
+    from pipeline.stages.loads import drive_loads
+
+    fits = {
+        gauge: [_fit_in_memory(session, gauge, config.calibration)]
+        for gauge, session in sessions.items()
+    }
+    drive_loads(
+        paths,
+        drive_id,
+        config.smoothing.standstill_speed_mps,
+        max_static_load_error=config.ingest.max_static_load_error,
+        meta=result.meta,
+        signals=result.signals,
+        fits=fits,
+    )
 
 
 def _drive_id(folder: Path) -> str:
@@ -113,8 +167,21 @@ def _folder(text: str) -> Path:
     return folder.resolve()
 
 
+def _config(paths: Paths):
+    """The config of ``params.yaml``, or the defaults of every section without one."""
+    from pipeline.config import PipelineConfig, build_section, load_config, section_class
+
+    if paths.params.is_file():
+        config = load_config(paths.params)
+    else:
+        config = PipelineConfig(drives=())
+    if config.calibration is None:
+        calibration = build_section(section_class("calibration"), {}, "defaults", "calibration")
+        config = dataclasses.replace(config, calibration=calibration)
+    return config
+
+
 def run(args: argparse.Namespace) -> int:
-    from pipeline.config import IngestSettings, load_config
     from pipeline.io.vehicle import read_vehicle
     from pipeline.stages.ingest import ingest_drive
 
@@ -128,11 +195,14 @@ def run(args: argparse.Namespace) -> int:
         root = Path(args.root).resolve()
         drive_id = _drive_id(folder)
         paths = _FolderPaths(root, drive_id=drive_id, folder=folder)
-    settings = load_config(paths.params).ingest if paths.params.is_file() else IngestSettings()
-    result = ingest_drive(paths, drive_id, settings)
+    config = _config(paths)
+    result = ingest_drive(paths, drive_id, config.ingest)
     read_vehicle(paths, result.meta.vehicle_id)
-    for wheel, gauge in result.meta.strain.gauges.items():
-        _check_gauge(paths, result.meta, wheel, gauge)
+    sessions = {
+        gauge: _check_gauge(paths, result.meta, wheel, gauge)
+        for wheel, gauge in result.meta.strain.gauges.items()
+    }
+    _check_static_load(paths, config, drive_id, result, sessions)
     flagged = result.quality[result.quality["action"].isin(["flagged", "dropped"])]
     summary = {
         "drive_id": drive_id,

@@ -102,12 +102,15 @@ def drive_loads(
     max_static_load_error: float | None = None,
     meta=None,
     signals: pd.DataFrame | None = None,
+    fits: dict | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
     """Loads and quality rows of one drive (reads inputs, writes nothing).
 
     With ``max_static_load_error`` (a fraction) a static wheel-load sum further from the
     vehicle's weight plus ``payload_kg`` is refused (:func:`check_static_sum`). ``meta`` and
-    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk.
+    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk, and
+    ``fits`` (gauge id -> its fitted sessions, e.g. fitted in memory) the recorded
+    calibrations.
     """
     meta = meta or read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
@@ -137,16 +140,15 @@ def drive_loads(
     for wheel in schema.WHEELS:
         gauge_id = meta.strain.gauges[wheel]
         json_path = paths.calibration_json(gauge_id)
-        if not json_path.is_file():
+        if fits is None and not json_path.is_file():
             raise InputError(
                 str(meta.source),
                 f"key strain.gauges.{wheel}",
                 f"a calibration of gauge {gauge_id} in raw/calibration",
                 f"none for drive {drive_id}",
             )
-        fit = select_fit(
-            read_gauge_fits(json_path), meta.date, gauge_id=gauge_id, drive_id=drive_id
-        )
+        gauge_fits = fits[gauge_id] if fits is not None else read_gauge_fits(json_path)
+        fit = select_fit(gauge_fits, meta.date, gauge_id=gauge_id, drive_id=drive_id)
         # drive data do not tell the loading direction: the mean branch, with the hysteresis
         # carried in the uncertainty as a uniform term (pipeline.calibration.inverse)
         volts = signals[schema.volt(wheel)].to_numpy()

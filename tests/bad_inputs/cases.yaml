@@ -322,6 +322,16 @@
   params: {ingest: {max_static_load_error: 0.01}}
   edits: [{op: set, key: payload_kg, value: 600}]
   error: [drive.yaml, key strain.unit, "within 1% of the vehicle's weight", "payload_kg 600 kg", "or declare the load on board as payload_kg"]
+- id: validate_strain_volts_declared_millivolts
+  # the same mistake caught by `validate` (which fits the gauges' sessions in memory) before
+  # anything is processed
+  edits: [{op: set, key: strain.unit, value: mV}]
+  error: [drive.yaml, key strain.unit, a static wheel-load sum within 25% of the vehicle's weight, "-117 %", "voltages in V declared as mV? set strain.unit: V"]
+- id: validate_static_sum_beyond_limit_without_payload
+  # and the undeclared load on board, by `validate`
+  params: {ingest: {max_static_load_error: 0.01}}
+  edits: [{op: set, key: payload_kg, value: 600}]
+  error: [drive.yaml, key strain.unit, "within 1% of the vehicle's weight", "payload_kg 600 kg", "or declare the load on board as payload_kg"]
 - id: speed_mps_declared_kmh
   # a 40 km/h drive written in m/s (11.1) read as km/h: the drive shrinks 3.6 times
   edits: [{op: scale, file: speed.csv, column: speed_kmh, factor: 0.2777777778}]

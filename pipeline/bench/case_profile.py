@@ -1,0 +1,52 @@
+"""Benchmark view: where the sample analysis spends its time, per stage and per drive.
+
+In a temporary copy of the repository (unchanged drives not skipped), every stage runs for
+one drive at a time in its own process (:mod:`pipeline.bench.profile`): wall, CPU, start-up
+(interpreter + imports + config) and peak RSS per stage and drive, the per-stage totals, and
+a bare ``python -c pass`` for scale. ``quick`` profiles the first drive of ``params.yaml``
+only. There is no baseline: this case explains the end-to-end figures, it has no target.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from pipeline.bench import profile
+from pipeline.errors import InputError
+from pipeline.io.workspace import copy_repository
+
+
+def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -> dict[str, Any]:
+    """Profile the drives of ``params.yaml`` of ``root`` (default this checkout) once.
+
+    ``repeats`` is not used: each stage runs once per drive (the profile is a breakdown; the
+    end_to_end case times the whole).
+    """
+    from pipeline.bench.case_end_to_end import _disable_incremental, _sample_size
+
+    source = Path(root) if root is not None else Path(__file__).resolve().parents[2]
+    if not (source / "dvc.yaml").is_file():
+        raise InputError(str(source), "", "a repository root with dvc.yaml (--root)", "none")
+    with tempfile.TemporaryDirectory(prefix="bench-profile-") as folder:
+        work = copy_repository(source, Path(folder) / "repo", commit=False)
+        _disable_incremental(work)
+        drives = _sample_size(work)["sample_drives"]
+        if quick:
+            drives = drives[:1]
+        start_s = profile.python_start_s()
+        rows = profile.profile_drives(work, drives)
+    totals = profile.totals(rows)
+    wall = sum(t["wall_s"] for t in totals.values())
+    return {
+        "case": "profile",
+        "quick": quick,
+        "drives": list(drives),
+        "python_start_s": start_s,
+        "stages": rows,
+        "stage_totals": totals,
+        "ours_s": wall,
+        "startup_share": sum(t["startup_s"] for t in totals.values()) / wall,
+        "table": profile.table(rows),
+    }
