@@ -209,3 +209,16 @@ def test_read_raw_reads_every_channel_of_an_mdf4_drive(tmp_path):
     assert read["read_s"] > 0 and read["read_peak_rss_bytes"] > 0
     # every channel of both groups (masters included) and the survey table
     assert read["read_arrays"] == 5 + 2 + 1
+
+
+def test_stages_that_only_read_calibrations_do_not_import_statsmodels():
+    # loads and report invert recorded fits: statsmodels (OLS) is for fitting sessions only
+    probe = (
+        "import sys\n"
+        "import pipeline.stages.loads\n"
+        "print('statsmodels' in sys.modules, 'scipy.stats' in sys.modules)\n"
+        "import pipeline.calibration.fit\n"
+        "print('statsmodels' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False", "False", "False"]

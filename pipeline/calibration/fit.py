@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import statsmodels.api as sm
 
 from pipeline.calibration.session import validate_session
 from pipeline.calibration.settings import CalibrationSettings
@@ -226,6 +225,14 @@ def _monotone_on(coefficients_x: np.ndarray, low: float, high: float) -> bool:
     return bool(np.all(slope > 0) or np.all(slope < 0))
 
 
+def _ols():
+    """statsmodels' OLS, imported when a session is fitted: the stages that only read fits
+    (loads, report) do not pay for importing statsmodels."""
+    from statsmodels.regression.linear_model import OLS
+
+    return OLS
+
+
 def _cv_score(
     x: np.ndarray, v: np.ndarray, sign: np.ndarray, cycle: np.ndarray, candidate: _Candidate
 ) -> float:
@@ -237,7 +244,7 @@ def _cv_score(
             return math.inf
         if candidate.hysteresis and np.unique(sign[train]).size < 2:
             return math.inf
-        result = sm.OLS(v[train], _design(x[train], sign[train], candidate)).fit()
+        result = _ols()(v[train], _design(x[train], sign[train], candidate)).fit()
         predicted = _design(x[~train], sign[~train], candidate) @ result.params
         errors.append((v[~train] - predicted) ** 2)
     return float(np.mean(np.concatenate(errors)))
@@ -398,7 +405,7 @@ def _fit_candidates(
     results: dict[_Candidate, Any] = {}
     scores: dict[str, float] = {}
     for candidate in usable:
-        result = sm.OLS(v, _design(x, sign, candidate)).fit()
+        result = _ols()(v, _design(x, sign, candidate)).fit()
         if not _monotone_on(np.asarray(result.params[: candidate.order + 1]), low, high):
             warnings.append(f"{candidate.label} not monotone over the calibrated range: skipped")
             continue

@@ -35,7 +35,6 @@ NaN load and NaN uncertainty.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from pipeline.calibration.fit import CalibrationFit
 
@@ -138,6 +137,8 @@ def load_interval(
     confidence: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Two-sided interval of the load for a reading: ``F +- t(df_resid) u(F)``, in N."""
+    from scipy import stats  # here: the loads stage inverts without importing scipy.stats
+
     load, sd = voltage_to_load(fit, voltage_V, direction)
     t = stats.t.ppf(0.5 + confidence / 2.0, max(fit.df_resid, 1))
     return load - t * sd, load + t * sd
