@@ -175,7 +175,8 @@ def test_profile_runs_a_stage_in_its_own_process(tmp_path):
     row = profile.profile_stage(work, "calibrate", "*")
     assert row["stage"] == "calibrate" and row["drive"] == "*"
     assert 0 < row["import_s"] < row["startup_s"] < row["wall_s"]
-    assert row["run_s"] > 0 and row["cpu_s"] > 0 and 20 < row["peak_rss_mb"] < 4096
+    assert row["run_s"] > 0 and 0 < row["startup_cpu_s"] < row["cpu_s"]
+    assert 20 < row["peak_rss_mb"] < 4096
     assert row["startup_s"] == pytest.approx(row["wall_s"] - row["run_s"])
     assert (work / "processed" / "calibration" / "fits.parquet").is_file()
     rows = [row, {**row, "wall_s": 1.0, "peak_rss_mb": 1e4}]

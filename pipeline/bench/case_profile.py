@@ -5,6 +5,8 @@ one drive at a time in its own process (:mod:`pipeline.bench.profile`): wall, CP
 (interpreter + imports + config) and peak RSS per stage and drive, the per-stage totals, and
 a bare ``python -c pass`` for scale. ``quick`` profiles the first drive of ``params.yaml``
 only. There is no baseline: this case explains the end-to-end figures, it has no target.
+``output_sha256`` holds the digest of every output file, so that two profiles (before and
+after a change meant to be a pure speed-up) show whether the outputs stayed byte-identical.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
             drives = drives[:1]
         start_s = profile.python_start_s()
         rows = profile.profile_drives(work, drives)
+        digests = output_digests(work)
     totals = profile.totals(rows)
     wall = sum(t["wall_s"] for t in totals.values())
     return {
@@ -49,4 +52,19 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
         "ours_s": wall,
         "startup_share": sum(t["startup_s"] for t in totals.values()) / wall,
         "table": profile.table(rows),
+        "output_sha256": digests,
     }
+
+
+def output_digests(work: Path) -> dict[str, str]:
+    """sha256 of every file under processed/ and reports/ of ``work`` (not the stage
+    manifests): to check that a change to the code leaves the outputs byte-identical."""
+    import hashlib
+
+    digests = {}
+    for folder in ("processed", "reports"):
+        for path in sorted((work / folder).rglob("*")):
+            relative = path.relative_to(work)
+            if path.is_file() and not any(part.startswith(".") for part in relative.parts):
+                digests[relative.as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return digests

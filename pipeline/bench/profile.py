@@ -6,7 +6,9 @@ stage for that drive alone (no skipping of unchanged drives) and reports
 
 - ``import_s``: importing the command line, the ``stage`` command and the stage module;
 - ``run_s``: the stage's work for the drive (reads, compute, writes);
-- ``cpu_s``: user + system CPU time of the process (start-up included);
+- ``cpu_s``: user + system CPU time of the process (start-up included), and
+  ``startup_cpu_s`` that of the interpreter start and the imports: on a shared machine CPU
+  times vary far less than wall times;
 - ``peak_rss_mb``: the process's peak resident memory (MiB);
 
 and the parent adds ``wall_s`` (the process from start to exit) and ``startup_s`` (``wall_s``
@@ -40,6 +42,7 @@ from pipeline import registry
 import importlib
 importlib.import_module(registry.stage(sys.argv[1]).module)
 imported = time.perf_counter()
+at_import = resource.getrusage(resource.RUSAGE_SELF)
 from pipeline.config import load_config
 from pipeline.fleet.executor import run_stage
 from pipeline.paths import Paths
@@ -53,6 +56,7 @@ usage = resource.getrusage(resource.RUSAGE_SELF)
 scale = 1 if sys.platform == "darwin" else 1024
 print(json.dumps({"import_s": imported - start, "config_s": began - imported,
                   "run_s": done - began, "cpu_s": usage.ru_utime + usage.ru_stime,
+                  "startup_cpu_s": at_import.ru_utime + at_import.ru_stime,
                   "peak_rss_mb": usage.ru_maxrss * scale / 2**20}))
 """
 
@@ -126,9 +130,11 @@ def totals(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float]]:
     for row in rows:
         total = out.setdefault(
             row["stage"],
-            {"wall_s": 0.0, "startup_s": 0.0, "import_s": 0.0, "run_s": 0.0, "cpu_s": 0.0},
+            dict.fromkeys(
+                ("wall_s", "startup_s", "import_s", "run_s", "cpu_s", "startup_cpu_s"), 0.0
+            ),
         )
-        for key in ("wall_s", "startup_s", "import_s", "run_s", "cpu_s"):
+        for key in ("wall_s", "startup_s", "import_s", "run_s", "cpu_s", "startup_cpu_s"):
             total[key] += row[key]
         total["peak_rss_mb"] = max(total.get("peak_rss_mb", 0.0), row["peak_rss_mb"])
     return out
@@ -138,13 +144,14 @@ def table(rows: Sequence[dict[str, Any]]) -> list[str]:
     """The profile as aligned text lines, one per stage and drive."""
     head = (
         f"{'stage':<14} {'drive':<22} {'wall s':>7} {'start s':>7} {'import s':>8} "
-        f"{'run s':>7} {'cpu s':>7} {'peak MB':>8} {'load':>5}"
+        f"{'run s':>7} {'cpu s':>7} {'st cpu':>7} {'peak MB':>8} {'load':>5}"
     )
     lines = [head]
     for r in rows:
         lines.append(
             f"{r['stage']:<14} {r['drive']:<22} {r['wall_s']:7.2f} {r['startup_s']:7.2f} "
-            f"{r['import_s']:8.2f} {r['run_s']:7.2f} {r['cpu_s']:7.2f} {r['peak_rss_mb']:8.0f} "
+            f"{r['import_s']:8.2f} {r['run_s']:7.2f} {r['cpu_s']:7.2f} {r['startup_cpu_s']:7.2f} "
+            f"{r['peak_rss_mb']:8.0f} "
             f"{r['load_average'] if r['load_average'] is not None else '-':>5}"
         )
     return lines
