@@ -64,7 +64,15 @@ def test_unknown_case_and_bad_repeats_are_user_errors(tmp_path, capsys):
 
 
 def test_cases_of_the_command_are_the_runners():
-    assert set(CASES) == {"iri", "vehicle", "kalman", "end_to_end", "identify", "road_estimate"}
+    assert set(CASES) == {
+        "iri",
+        "vehicle",
+        "kalman",
+        "end_to_end",
+        "identify",
+        "road_estimate",
+        "fleet",
+    }
     assert {t.case for t in TARGETS} <= set(CASES)
 
 

@@ -22,7 +22,15 @@ from pathlib import Path
 from typing import Any
 
 #: Cases in the order they run (the cheap ones first).
-CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "identify", "road_estimate", "end_to_end")
+CASES: tuple[str, ...] = (
+    "iri",
+    "vehicle",
+    "kalman",
+    "identify",
+    "road_estimate",
+    "end_to_end",
+    "fleet",
+)
 
 #: Environment variables that set the BLAS / OpenMP thread counts.
 THREAD_VARIABLES: tuple[str, ...] = (
@@ -78,6 +86,9 @@ TARGETS: tuple[Target, ...] = (
     ),
     Target("end_to_end", "ours_s", "<=", 60.0, "dvc repro -f of the sample drives, s (2 cores)"),
     Target("identify", "ratio", "<=", 5.0, "identify vs the simulate stage, one 10 km drive"),
+    Target("fleet", "parallel_efficiency", ">=", 0.85, "fleet on 2 local workers vs serial"),
+    Target("fleet", "dask_parallel_efficiency", ">=", 0.8, "fleet on a 2-worker dask cluster"),
+    Target("fleet", "byte_identical", ">=", 1, "parallel fleet outputs = serial bytes (1 = yes)"),
 )
 
 

@@ -169,10 +169,11 @@ def _quiet():
 
 
 def _work(args, paths: Paths, config, drives: list[str], workers: int):
-    from pipeline.fleet.executor import DriveTask, run_stage, run_tasks
+    from pipeline.fleet.executor import DriveTask, run_stage, run_tasks, start_workers
     from pipeline.registry import PER_DRIVE_STAGES
 
     start = time.perf_counter()
+    start_workers(workers, args.scheduler)  # gets ready while the calibrations are fitted
     run_stage("calibrate", config, paths)
     progress.stage_done("all gauges", "calibrate", time.perf_counter() - start)
     tasks = [

@@ -13,7 +13,13 @@ Workers:
   stage modules imported), at most ``workers`` at a time; memory per worker is that of one
   drive, and returned to the system when its task ends;
 - ``scheduler``: tasks submitted to the dask.distributed scheduler at that address (the
-  workers must see the same repository path).
+  workers must see the same repository path); every worker imports the stage modules once
+  when it joins (:class:`pipeline.fleet.dask_plugin.ImportStages`), not inside the first
+  drive's task.
+
+Drives are started longest first (by the size of their raw files), so that a long drive does
+not start last and leave the other workers idle at the end (longest-processing-time-first
+scheduling: a makespan within 4/3 of the best possible).
 
 A worker that dies (killed, out of memory, segfault) while working on a drive: the drive's
 outputs of the stage it was in and of every later stage are deleted (temporaries too), and the
@@ -201,6 +207,21 @@ def run_drive_task(
     )
 
 
+def task_cost(paths: Paths, drive_id: str) -> int:
+    """The size in bytes of the drive's raw files: its work's expected cost, for ordering."""
+    try:
+        folder = paths.drive_dir(drive_id)
+        return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+    except (OSError, InputError):  # a missing or bad drive fails in its task, quickly
+        return 0
+
+
+def longest_first(paths: Paths, tasks: Sequence[DriveTask]) -> list[int]:
+    """Indices of ``tasks``, the largest drive first (ties: in the given order)."""
+    costs = [task_cost(paths, t.drive_id) for t in tasks]
+    return sorted(range(len(tasks)), key=lambda i: (-costs[i], i))
+
+
 def _died(
     config: PipelineConfig, paths: Paths, task: DriveTask, attempt: int, why: str, seconds: float
 ) -> DriveOutcome:
@@ -252,12 +273,31 @@ def _child(config: PipelineConfig, paths: Paths, task: DriveTask, conn) -> None:
     conn.close()
 
 
+def _stage_modules() -> list[str]:
+    return [
+        "pipeline.fleet.executor",
+        *(registry.stage(s).module for s in registry.PER_DRIVE_STAGES),
+    ]
+
+
 def _context():
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(
-        ["pipeline.fleet.executor", *(registry.stage(s).module for s in registry.PER_DRIVE_STAGES)]
-    )
+    context.set_forkserver_preload(_stage_modules())
     return context
+
+
+def start_workers(workers: int = 2, scheduler: str | None = None) -> None:
+    """Start the local worker machinery now, so that it gets ready while this process works.
+
+    For ``workers > 1`` without a scheduler, the forkserver is started: it imports the stage
+    modules (a few seconds) in its own process, e.g. while the calibrations are fitted here.
+    Does nothing otherwise.
+    """
+    if workers > 1 and not scheduler:
+        _context()
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 def _run_local(
@@ -265,7 +305,7 @@ def _run_local(
 ) -> list[DriveOutcome]:
     context = _context()
     outcomes: dict[int, DriveOutcome] = {}
-    pending = deque((i, task, 1) for i, task in enumerate(tasks))
+    pending = deque((i, tasks[i], 1) for i in longest_first(paths, tasks))
     running: dict[int, tuple] = {}  # sentinel -> (process, conn, index, task, attempt, start)
     while pending or running:
         while pending and len(running) < workers:
@@ -323,11 +363,19 @@ def _run_dask(
             "no module distributed",
         ) from None
     outcomes: dict[int, DriveOutcome] = {}
+    order = longest_first(paths, tasks)
     with Client(scheduler) as client:
+        from pipeline.fleet.dask_plugin import ImportStages
+
+        client.register_plugin(ImportStages(_stage_modules()), name=ImportStages.name)
         meta = {}
         submitted = []  # holding the futures keeps their results on the cluster
-        for index, task in enumerate(tasks):
-            future = client.submit(run_drive_task, config, paths, task, pure=False)
+        for rank, index in enumerate(order):
+            task = tasks[index]
+            # a higher priority runs first: the longest drive gets len(tasks)
+            future = client.submit(
+                run_drive_task, config, paths, task, pure=False, priority=len(tasks) - rank
+            )
             meta[future.key] = (index, task, 1, time.time())
             submitted.append(future)
         queue = as_completed(submitted)
@@ -340,7 +388,9 @@ def _run_dask(
             why = f"{type(error).__name__}: {error}"
             failed = _died(config, paths, task, attempt, why, time.time() - start)
             if attempt <= retries:
-                retry = client.submit(run_drive_task, config, paths, task, pure=False)
+                retry = client.submit(
+                    run_drive_task, config, paths, task, pure=False, priority=len(tasks) + 1
+                )
                 meta[retry.key] = (index, task, attempt + 1, time.time())
                 submitted.append(retry)
                 queue.add(retry)
