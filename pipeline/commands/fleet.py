@@ -6,8 +6,13 @@ skipping stages whose inputs, code and params did not change; then the calibrati
 the fleet report over the drives that succeeded. Results do not depend on ``--workers``.
 A drive whose worker died is retried once (``fleet.retries``), then reported failed on one
 line (with ``--json``: in the JSON, a user error with its fields); the other drives finish.
-Progress goes to stderr as each drive's stage ends (the stage's time, or skipped when
-unchanged). Exit code 0, 1 when a drive failed, 2 for a user error.
+With ``--store URL`` (an fsspec URL: ``s3://bucket/prefix``, ``file:///path``) the workers
+share no folder with this process: each reads its drive's raw files, vehicle, calibrations and
+earlier outputs from the store and writes its outputs there; this process fits and uploads the
+calibrations, then downloads the drives' outputs for the fleet page (``--push-raw`` first
+uploads the local raw folders of the drives). Progress goes to stderr as each drive's stage
+ends (the stage's time, or skipped when unchanged). Exit code 0, 1 when a drive failed, 2 for
+a user error.
 """
 
 from __future__ import annotations
@@ -55,6 +60,22 @@ def add_parser(subparsers) -> None:
     parser.add_argument(
         "--all", action="store_true", help="every drive folder in raw/drives instead"
     )
+    parser.add_argument(
+        "--store",
+        default=None,
+        metavar="URL",
+        help="inputs and outputs in this fsspec store (s3://bucket/prefix, file:///path)",
+    )
+    parser.add_argument(
+        "--storage-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an fsspec storage option of --store (e.g. endpoint_url=http://host:9000)",
+    )
+    parser.add_argument(
+        "--push-raw", action="store_true", help="upload the drives' local raw folders to --store"
+    )
     parser.add_argument("--force", action="store_true", help="recompute unchanged work too")
     parser.add_argument(
         "--synthesize",
@@ -84,10 +105,28 @@ def _drive_ids(args: argparse.Namespace, paths: Paths, config) -> list[str]:
         drives = sorted(p.name for p in paths.raw_drives.iterdir() if p.is_dir())
     elif args.drives:
         drives = list(dict.fromkeys(args.drives))
+    elif args.store and not args.push_raw:
+        return list(config.drives)  # in the store, not here: a missing one fails in its task
     else:
         return list(check_listed_drives(config, paths))
-    check_drive_folders(paths, drives, "--all" if args.all else "--drives")
+    if not args.store or args.push_raw:
+        check_drive_folders(paths, drives, "--all" if args.all else "--drives")
     return drives
+
+
+def _store(args: argparse.Namespace):
+    """The ``--store`` as an executor Store (None without it)."""
+    if not args.store:
+        return None
+    from pipeline.fleet.executor import Store
+
+    options = []
+    for item in args.storage_option:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError("--storage-option", item, "KEY=VALUE", repr(item))
+        options.append((key, value))
+    return Store(args.store, tuple(options))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -125,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
         summary = {
             "workers": workers,
             "backend": "dask" if args.scheduler else ("local" if workers > 1 else "serial"),
+            "store": args.store,
             "drives": [_summary(o) for o in outcomes],
             "n_ok": len(ok),
             "n_failed": len(failed),
@@ -173,9 +213,17 @@ def _work(args, paths: Paths, config, drives: list[str], workers: int):
     from pipeline.registry import PER_DRIVE_STAGES
 
     start = time.perf_counter()
+    store = _store(args)
     start_workers(workers, args.scheduler)  # gets ready while the calibrations are fitted
     run_stage("calibrate", config, paths)
     progress.stage_done("all gauges", "calibrate", time.perf_counter() - start)
+    if store is not None:
+        from pipeline.fleet import remote
+
+        began = time.perf_counter()
+        pushed = drives if args.push_raw else ()
+        remote.push_inputs(paths, store.url, pushed, store.storage_options())
+        progress.stage_done("store", "upload", time.perf_counter() - began)
     tasks = [
         DriveTask(d, PER_DRIVE_STAGES, incremental=config.fleet.incremental and not args.force)
         for d in drives
@@ -187,10 +235,15 @@ def _work(args, paths: Paths, config, drives: list[str], workers: int):
         workers=workers,
         scheduler=args.scheduler,
         retries=config.fleet.retries,
+        store=store,
     )
     drives_seconds = time.perf_counter() - start
     ok = [o.drive_id for o in outcomes if o.status == "ok"]
     report = None
+    if ok and store is not None:
+        began = time.perf_counter()
+        remote.pull_outputs(paths, store.url, ok, store.storage_options())
+        progress.stage_done("store", "download", time.perf_counter() - began)
     if ok:
         from pipeline.stages import fleet as fleet_stage
         from pipeline.stages import report as report_stage
@@ -202,4 +255,6 @@ def _work(args, paths: Paths, config, drives: list[str], workers: int):
         fleet_stage.run(config, paths, ok)
         progress.stage_done("all drives", "fleet", time.perf_counter() - began)
         report = str(paths.fleet_report_dir / "index.html")
+        if store is not None:
+            remote.push_pages(paths, store.url, store.storage_options())
     return outcomes, report, (drives_seconds, time.perf_counter() - start)

@@ -207,25 +207,69 @@ def run_drive_task(
     )
 
 
-def task_cost(paths: Paths, drive_id: str) -> int:
+@dataclass(frozen=True)
+class Store:
+    """Where the drives' inputs and outputs are when the workers share no filesystem: an
+    fsspec URL with the repository's layout and its storage options
+    (:mod:`pipeline.fleet.remote`)."""
+
+    url: str
+    options: tuple[tuple[str, object], ...] = ()
+
+    def storage_options(self) -> dict:
+        return dict(self.options)
+
+
+def task_cost(paths: Paths, drive_id: str, store: Store | None = None) -> int:
     """The size in bytes of the drive's raw files: its work's expected cost, for ordering."""
     try:
+        if store is not None:
+            from pipeline.fleet.remote import raw_size
+
+            return raw_size(store.url, store.storage_options(), drive_id)
         folder = paths.drive_dir(drive_id)
         return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
     except (OSError, InputError):  # a missing or bad drive fails in its task, quickly
         return 0
 
 
-def longest_first(paths: Paths, tasks: Sequence[DriveTask]) -> list[int]:
+def longest_first(
+    paths: Paths, tasks: Sequence[DriveTask], store: Store | None = None
+) -> list[int]:
     """Indices of ``tasks``, the largest drive first (ties: in the given order)."""
-    costs = [task_cost(paths, t.drive_id) for t in tasks]
+    costs = [task_cost(paths, t.drive_id, store) for t in tasks]
     return sorted(range(len(tasks)), key=lambda i: (-costs[i], i))
 
 
-def _died(
-    config: PipelineConfig, paths: Paths, task: DriveTask, attempt: int, why: str, seconds: float
+def work(
+    config: PipelineConfig,
+    paths: Paths | None,
+    store: Store | None,
+    task: DriveTask,
+    in_worker: bool = True,
 ) -> DriveOutcome:
-    stage = incremental.clean_failed_drive(config, paths, task.drive_id, task.stages)
+    """One task, on the repository at ``paths`` or (``paths`` None) against ``store``."""
+    if store is None:
+        return run_drive_task(config, paths, task, in_worker=in_worker)
+    from pipeline.fleet.remote import run_store_task
+
+    return run_store_task(config, store.url, store.storage_options(), task, in_worker)
+
+
+def _died(
+    config: PipelineConfig,
+    paths: Paths,
+    task: DriveTask,
+    attempt: int,
+    why: str,
+    seconds: float,
+    store: Store | None = None,
+) -> DriveOutcome:
+    # with a store the worker's scratch folder went with it, and the store is written only
+    # after the drive's stages ended (manifests last): nothing partial to clean
+    stage = None
+    if store is None:
+        stage = incremental.clean_failed_drive(config, paths, task.drive_id, task.stages)
     return DriveOutcome(
         task.drive_id,
         "failed",
@@ -245,8 +289,12 @@ def run_tasks(
     workers: int = 1,
     scheduler: str | None = None,
     retries: int = 1,
+    store: Store | None = None,
 ) -> list[DriveOutcome]:
     """Run every task; return their outcomes in the order of ``tasks``.
+
+    With ``store``, workers read the drives' inputs from it and write their outputs to it
+    (:mod:`pipeline.fleet.remote`); ``paths`` is then this process's repository only.
 
     Raises
     ------
@@ -258,17 +306,20 @@ def run_tasks(
     fault = os.environ.get(FAULT_ENV, "")
     tasks = [replace(t, fault=fault) if fault and not t.fault else t for t in tasks]
     if scheduler:
-        return _run_dask(config, paths, tasks, scheduler, retries)
+        return _run_dask(config, paths, tasks, scheduler, retries, store)
     if workers == 1 or (len(tasks) <= 1 and not fault):
-        return [run_drive_task(config, paths, t, in_worker=False) for t in tasks]
-    return _run_local(config, paths, tasks, min(workers, len(tasks)), retries)
+        local = None if store else paths
+        return [work(config, local, store, t, in_worker=False) for t in tasks]
+    return _run_local(config, paths, tasks, min(workers, len(tasks)), retries, store)
 
 
 # local processes --------------------------------------------------------------------------
-def _child(config: PipelineConfig, paths: Paths, task: DriveTask, conn) -> None:
+def _child(
+    config: PipelineConfig, paths: Paths | None, store: Store | None, task: DriveTask, conn
+) -> None:
     # stages print progress; a worker's goes to stderr so that stdout stays the command's
     with contextlib.redirect_stdout(sys.stderr):
-        outcome = run_drive_task(config, paths, task)
+        outcome = work(config, paths, store, task)
     conn.send(outcome)
     conn.close()
 
@@ -301,18 +352,26 @@ def start_workers(workers: int = 2, scheduler: str | None = None) -> None:
 
 
 def _run_local(
-    config: PipelineConfig, paths: Paths, tasks: Sequence[DriveTask], workers: int, retries: int
+    config: PipelineConfig,
+    paths: Paths,
+    tasks: Sequence[DriveTask],
+    workers: int,
+    retries: int,
+    store: Store | None = None,
 ) -> list[DriveOutcome]:
     context = _context()
     outcomes: dict[int, DriveOutcome] = {}
-    pending = deque((i, tasks[i], 1) for i in longest_first(paths, tasks))
+    pending = deque((i, tasks[i], 1) for i in longest_first(paths, tasks, store))
+    local = None if store else paths
     running: dict[int, tuple] = {}  # sentinel -> (process, conn, index, task, attempt, start)
     while pending or running:
         while pending and len(running) < workers:
             index, task, attempt = pending.popleft()
             receiver, sender = context.Pipe(duplex=False)
             process = context.Process(
-                target=_child, args=(config, paths, task, sender), name=f"drive-{task.drive_id}"
+                target=_child,
+                args=(config, local, store, task, sender),
+                name=f"drive-{task.drive_id}",
             )
             process.start()
             sender.close()
@@ -337,7 +396,8 @@ def _run_local(
                 continue
             code = process.exitcode
             why = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-            failed = _died(config, paths, task, attempt, f"worker {why}", time.time() - start)
+            seconds = time.time() - start
+            failed = _died(config, paths, task, attempt, f"worker {why}", seconds, store)
             if attempt <= retries:
                 pending.append((index, task, attempt + 1))
             else:
@@ -352,6 +412,7 @@ def _run_dask(
     tasks: Sequence[DriveTask],
     scheduler: str,
     retries: int,
+    store: Store | None = None,
 ) -> list[DriveOutcome]:
     try:
         from distributed import Client, as_completed
@@ -363,7 +424,8 @@ def _run_dask(
             "no module distributed",
         ) from None
     outcomes: dict[int, DriveOutcome] = {}
-    order = longest_first(paths, tasks)
+    order = longest_first(paths, tasks, store)
+    local = None if store else paths  # with a store, no path of this machine is sent
     with Client(scheduler) as client:
         from pipeline.fleet.dask_plugin import ImportStages
 
@@ -374,7 +436,7 @@ def _run_dask(
             task = tasks[index]
             # a higher priority runs first: the longest drive gets len(tasks)
             future = client.submit(
-                run_drive_task, config, paths, task, pure=False, priority=len(tasks) - rank
+                work, config, local, store, task, pure=False, priority=len(tasks) - rank
             )
             meta[future.key] = (index, task, 1, time.time())
             submitted.append(future)
@@ -386,10 +448,10 @@ def _run_dask(
                 continue
             error = future.exception()
             why = f"{type(error).__name__}: {error}"
-            failed = _died(config, paths, task, attempt, why, time.time() - start)
+            failed = _died(config, paths, task, attempt, why, time.time() - start, store)
             if attempt <= retries:
                 retry = client.submit(
-                    run_drive_task, config, paths, task, pure=False, priority=len(tasks) + 1
+                    work, config, local, store, task, pure=False, priority=len(tasks) + 1
                 )
                 meta[retry.key] = (index, task, attempt + 1, time.time())
                 submitted.append(retry)

@@ -1,0 +1,238 @@
+"""A fleet without a shared filesystem: inputs and outputs in a store behind an fsspec URL.
+
+The store (``s3://bucket/prefix``, ``file:///path``, any fsspec URL) holds the repository's
+layout: ``raw/drives/<drive>/``, ``raw/vehicles/``, ``processed/calibration/`` and, per
+drive, ``processed/**/<drive>.*``, the manifests ``**/.manifest/<drive>.json`` and
+``reports/drives/<drive>/``. A worker's task is a drive id, the store URL, its storage options
+and the (small) config; in a scratch folder of its own it
+
+1. downloads the drive's raw folder, its vehicle file, the calibrations and whatever outputs
+   and manifests of the drive the store already holds (so that unchanged stages are skipped);
+2. runs the drive's stages there (:func:`pipeline.fleet.executor.run_drive_task`);
+3. uploads the drive's outputs and manifests and deletes the drive's files in the store that
+   the run no longer has; then removes the scratch folder.
+
+The driver (the ``fleet`` command) never sends or receives a table: it fits the calibrations
+and uploads them, submits the tasks, and at the end downloads the drives' outputs for the
+fleet and calibration pages (which it uploads too). Nothing depends on the workers' paths:
+manifests hold paths relative to the repository, so outputs are byte-identical to a local run.
+"""
+
+from __future__ import annotations
+
+import os
+import posixpath
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from pipeline.config import PipelineConfig
+from pipeline.errors import InputError
+from pipeline.paths import MANIFEST_FOLDER, Paths, check_id
+
+
+def filesystem(url: str, storage_options: Mapping[str, Any] | None = None):
+    """(fsspec filesystem, root path inside it) of ``url``.
+
+    Raises
+    ------
+    InputError
+        When no fsspec implementation serves the URL's protocol (e.g. s3fs for ``s3://``).
+    """
+    import fsspec
+
+    try:
+        fs, root = fsspec.core.url_to_fs(url, **dict(storage_options or {}))
+    except ImportError as error:
+        raise InputError(
+            "--store",
+            url,
+            "a URL whose fsspec backend is installed (s3://: pip install s3fs)",
+            str(error),
+        ) from None
+    except (ValueError, TypeError) as error:
+        raise InputError(
+            "--store", url, "an fsspec URL (s3://bucket/prefix, file:///path)", str(error)
+        ) from None
+    return fs, root.rstrip("/")
+
+
+def _join(root: str, relative: str) -> str:
+    return posixpath.join(root, relative) if root else relative
+
+
+def _remote_files(fs, root: str, prefix: str) -> list[str]:
+    """Paths relative to ``root`` of every file under ``root/prefix`` (none when missing)."""
+    base = _join(root, prefix)
+    try:
+        found = fs.find(base)
+    except FileNotFoundError:
+        return []
+    start = len(root) + 1 if root else 0
+    return sorted(p[start:] for p in found if not p.endswith("/"))
+
+
+def _drive_pattern(relative: str, drive_id: str) -> bool:
+    """Whether ``relative`` (a path in the repository layout) is one of the drive's outputs."""
+    parts = relative.split("/")
+    name = parts[-1]
+    if parts[:2] == ["reports", "drives"]:
+        if len(parts) == 4 and parts[2] == MANIFEST_FOLDER:
+            return name == f"{drive_id}.json"
+        return len(parts) > 3 and parts[2] == drive_id
+    if parts[0] != "processed" or (len(parts) > 1 and parts[1] == "calibration"):
+        return False
+    return name.startswith(f"{drive_id}.") and name.rsplit(".", 1)[0] == drive_id
+
+
+def raw_size(url: str, storage_options: Mapping[str, Any] | None, drive_id: str) -> int:
+    """Bytes of the drive's raw files in the store (0 when there are none)."""
+    fs, root = filesystem(url, storage_options)
+    try:
+        return int(fs.du(_join(root, f"raw/drives/{check_id(drive_id, 'drive id')}")))
+    except FileNotFoundError:
+        return 0
+
+
+def drive_outputs_remote(fs, root: str, drive_id: str) -> list[str]:
+    """The drive's output and manifest files in the store (relative paths)."""
+    found = _remote_files(fs, root, "processed") + _remote_files(fs, root, "reports/drives")
+    return [p for p in found if _drive_pattern(p, drive_id)]
+
+
+def drive_outputs_local(paths: Paths, drive_id: str) -> list[str]:
+    """The drive's output and manifest files below ``paths.root`` (relative paths)."""
+    out = []
+    for folder in (paths.processed, paths.drive_reports):
+        if folder.is_dir():
+            for path in folder.rglob("*"):
+                relative = path.relative_to(paths.root).as_posix()
+                if path.is_file() and not path.name.endswith(".tmp"):
+                    if _drive_pattern(relative, drive_id):
+                        out.append(relative)
+    return sorted(out)
+
+
+def download(fs, root: str, relatives: Iterable[str], local_root: Path) -> None:
+    """Copy store files (relative paths) to the same relative paths below ``local_root``."""
+    for relative in relatives:
+        target = local_root / relative
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fs.get_file(_join(root, relative), str(target))
+
+
+def upload(fs, root: str, relatives: Iterable[str], local_root: Path) -> None:
+    """Copy local files (relative paths below ``local_root``) to the store."""
+    made: set[str] = set()
+    for relative in relatives:
+        target = _join(root, relative)
+        parent = posixpath.dirname(target)
+        if parent not in made:  # a local store needs its folders; object stores ignore it
+            fs.makedirs(parent, exist_ok=True)
+            made.add(parent)
+        fs.put_file(str(local_root / relative), target)
+
+
+def _folder_files(local_root: Path, folder: str) -> list[str]:
+    base = local_root / folder
+    if not base.is_dir():
+        return []
+    return sorted(
+        p.relative_to(local_root).as_posix()
+        for p in base.rglob("*")
+        if p.is_file() and not p.name.endswith(".tmp")
+    )
+
+
+def push_inputs(
+    paths: Paths,
+    url: str,
+    drives: Sequence[str] = (),
+    storage_options: Mapping[str, Any] | None = None,
+) -> None:
+    """Upload the local raw folders of ``drives``, every vehicle file and the calibrations."""
+    fs, root = filesystem(url, storage_options)
+    files = [
+        *_folder_files(paths.root, "raw/vehicles"),
+        *_folder_files(paths.root, "processed/calibration"),
+    ]
+    for drive in drives:
+        files += _folder_files(paths.root, f"raw/drives/{check_id(drive, 'drive id')}")
+    upload(fs, root, files, paths.root)
+
+
+def pull_outputs(
+    paths: Paths,
+    url: str,
+    drives: Sequence[str],
+    storage_options: Mapping[str, Any] | None = None,
+) -> None:
+    """Download the drives' outputs and manifests and their drive.yaml (for the fleet page)."""
+    fs, root = filesystem(url, storage_options)
+    for drive in drives:
+        found = drive_outputs_remote(fs, root, drive)
+        stale = set(drive_outputs_local(paths, drive)) - set(found)
+        for relative in stale:
+            (paths.root / relative).unlink()
+        download(fs, root, [*found, f"raw/drives/{drive}/drive.yaml"], paths.root)
+
+
+def push_pages(paths: Paths, url: str, storage_options: Mapping[str, Any] | None = None) -> None:
+    """Upload the fleet and calibration pages the driver made."""
+    fs, root = filesystem(url, storage_options)
+    files = _folder_files(paths.root, "reports/fleet") + _folder_files(
+        paths.root, "reports/calibration"
+    )
+    upload(fs, root, files, paths.root)
+
+
+def run_store_task(
+    config: PipelineConfig,
+    url: str,
+    storage_options: Mapping[str, Any] | None,
+    task,
+    in_worker: bool = True,
+):
+    """Run one :class:`~pipeline.fleet.executor.DriveTask` against the store (see the module
+    docstring); its :class:`~pipeline.fleet.executor.DriveOutcome`. Never raises for the
+    drive's own errors (they are in the outcome); store errors propagate (the executor
+    retries the drive)."""
+    from pipeline.fleet.executor import run_drive_task
+
+    fs, root = filesystem(url, storage_options)
+    drive = check_id(task.drive_id, "drive id")
+    # in the worker's current folder: nothing here depends on where the repository is
+    scratch = Path(tempfile.mkdtemp(prefix=f"fleet-{drive}-", dir=os.getcwd()))
+    try:
+        paths = Paths.at(scratch)
+        raw = _remote_files(fs, root, f"raw/drives/{drive}")
+        inputs = [*raw, *_remote_files(fs, root, "processed/calibration")]
+        try:
+            vehicle = str(read_yaml_remote(fs, root, f"raw/drives/{drive}/drive.yaml")["vehicle"])
+            inputs.append(f"raw/vehicles/{check_id(vehicle, 'vehicle id')}.yaml")
+        except Exception:  # a missing or broken drive.yaml: the ingest stage reports it
+            pass
+        before = drive_outputs_remote(fs, root, drive)
+        download(fs, root, [p for p in inputs if fs.exists(_join(root, p))] + before, scratch)
+        outcome = run_drive_task(config, paths, task, in_worker=in_worker)
+        if outcome.ran:
+            after = drive_outputs_local(paths, drive)
+            # manifests last: a worker dying mid-upload leaves no manifest newer than its outputs
+            after.sort(key=lambda p: f"/{MANIFEST_FOLDER}/" in f"/{p}")
+            upload(fs, root, after, scratch)
+            gone = sorted(set(before) - set(after))
+            if gone:
+                fs.rm([_join(root, p) for p in gone])
+        return outcome
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def read_yaml_remote(fs, root: str, relative: str) -> Any:
+    """A YAML file of the store, parsed."""
+    import yaml
+
+    with fs.open(_join(root, relative), "rb") as handle:
+        return yaml.safe_load(handle)
