@@ -16,8 +16,8 @@ import pytest
 import yaml
 
 from pipeline.config import load_config
-from pipeline.fleet import incremental
-from pipeline.fleet.executor import FAULT_ENV, DriveTask, run_stage, run_tasks
+from pipeline.fleet import incremental, remote
+from pipeline.fleet.executor import FAULT_ENV, DriveTask, Store, run_stage, run_tasks
 from pipeline.fleet.synthetic import write_synthetic_fleet
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
@@ -123,19 +123,75 @@ def test_parallel_processes_write_the_serial_bytes(serial, fleet_raw, tmp_path):
     assert _hashes(root) == expected
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture()
+def s3_store(monkeypatch):
+    """A local S3-compatible server (moto) with an empty bucket: (url, storage options)."""
+    pytest.importorskip("s3fs")
+    server_module = pytest.importorskip("moto.server")
+    for key, value in {
+        "AWS_ACCESS_KEY_ID": "testing",
+        "AWS_SECRET_ACCESS_KEY": "testing",
+        "AWS_DEFAULT_REGION": "us-east-1",
+    }.items():
+        monkeypatch.setenv(key, value)  # inherited by the cluster's workers
+    port = _free_port()
+    server = server_module.ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
+    server.start()
+    options = (("endpoint_url", f"http://127.0.0.1:{port}"),)
+    fs, _ = remote.filesystem("s3://fleet", dict(options))
+    fs.mkdir("fleet")
+    yield "s3://fleet/repo", options
+    server.stop()
+
+
 @pytest.mark.slow  # the serial fleet run (~30 s) and one more
-def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
-    serial, tmp_path, monkeypatch
+def test_dask_workers_without_the_repository_write_the_serial_bytes_to_s3_and_retry_a_kill(
+    serial, tmp_path, monkeypatch, s3_store
 ):
+    """Workers in empty folders of their own, inputs and outputs in S3: the serial bytes."""
     distributed = pytest.importorskip("distributed")
     import dask
 
-    root = _copy(serial, tmp_path / "repo", with_outputs=True)
-    shutil.rmtree(root / "processed" / "simulated")  # two stages' work again for every drive
-    shutil.rmtree(root / "reports" / "drives")
-    drives = load_config(root / "params.yaml").drives
+    url, options = s3_store
+    store = Store(url, options)
+    # the store: the raw inputs and what the serial run made but simulate and later stages
+    fs, root = remote.filesystem(url, dict(options))
+    kept = [
+        name
+        for name in [
+            *_hashes(serial),
+            *(p.relative_to(serial).as_posix() for p in (serial / "raw").rglob("*") if p.is_file()),
+        ]
+        if not name.startswith(("processed/simulated/", "reports/drives/"))
+        and not name.startswith("raw/calibration")
+    ]
+    remote.upload(fs, root, kept, serial)
+    # the driver: params, vehicles and calibration sessions; no drive, no output
+    driver = tmp_path / "driver"
+    (driver / "raw").mkdir(parents=True)
+    shutil.copy(serial / "params.yaml", driver / "params.yaml")
+    for folder in ("vehicles", "calibration"):
+        shutil.copytree(serial / "raw" / folder, driver / "raw" / folder)
+    paths = Paths.at(driver)
+    config = load_config(paths.params)
+    drives = config.drives
+    run_stage("calibrate", config, paths)
+    remote.push_inputs(paths, url, (), dict(options))
     # the first drive's worker dies once halfway through writing its simulation, then works
-    monkeypatch.setenv(FAULT_ENV, f"{drives[0]}:simulate:once.marker")
+    marker = tmp_path / "once.marker"
+    monkeypatch.setenv(FAULT_ENV, f"{drives[0]}:simulate:{marker}")
+    # the workers start in an empty folder, their scratch in dask's own worker folders
+    elsewhere, space = tmp_path / "elsewhere", tmp_path / "dask-space"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         with distributed.LocalCluster(
             n_workers=2,
@@ -143,16 +199,30 @@ def test_dask_cluster_writes_the_serial_bytes_and_retries_a_killed_worker(
             processes=True,
             memory_limit="1.5GiB",
             dashboard_address=None,
+            local_directory=str(space),
         ) as cluster:
-            outcomes = _run_fleet(root, scheduler=cluster.scheduler_address)
+            tasks = [DriveTask(d, PER_DRIVE_STAGES) for d in drives]
+            outcomes = run_tasks(
+                config, paths, tasks, scheduler=cluster.scheduler_address, store=store
+            )
     assert [o.status for o in outcomes] == ["ok"] * N_DRIVES, [o.line() for o in outcomes]
     # dask also fails the tasks queued on the dying worker (allowed-failures 0): retried too
     assert outcomes[0].attempts == 2 and all(o.attempts in (1, 2) for o in outcomes)
     for outcome in outcomes:
         assert outcome.skipped[:5] == PER_DRIVE_STAGES[:5]
         assert "simulate" in outcome.ran and "report" in outcome.ran
-    (root / "once.marker").unlink()
-    assert _hashes(root) == _hashes(serial)
+    assert marker.exists()  # the fault struck
+    # no scratch folder is left (the killed one's went with its worker's folder); the workers
+    # wrote nothing where they started nor in the driver's repository
+    assert not list(space.rglob("fleet-*")) and not list(elsewhere.iterdir())
+    assert not (driver / "processed" / "simulated").exists()
+    assert not (driver / "raw" / "drives").exists()
+    remote.pull_outputs(paths, url, drives, dict(options))
+    expected = _hashes(serial)
+    assert _hashes(driver) == expected
+    assert remote.drive_outputs_remote(fs, root, drives[0]) == remote.drive_outputs_local(
+        paths, drives[0]
+    )
 
 
 @pytest.mark.slow  # the serial fleet run (~30 s) and one more
@@ -253,3 +323,25 @@ def test_remove_temporaries_finds_what_a_killed_atomic_write_leaves(tmp_path):
         path.write_bytes(b"x")
     assert sorted(incremental.remove_temporaries(paths, "d1")) == sorted(leftovers)
     assert all(p.exists() for p in keep)
+
+
+def test_drive_files_finds_the_drives_files_by_name_only(tmp_path):
+    paths = Paths.at(tmp_path)
+    mine = [
+        paths.table("signals", "d1"),
+        paths.quality("smooth", "d1"),
+        paths.metrics("d1"),
+        paths.identification_yaml("d1"),
+        paths.drive_report_dir("d1") / "figures" / "a.png",
+    ]
+    others = [
+        paths.table("signals", "d10"),
+        paths.stage_dir("signals") / ".d1.parquet.x.tmp",
+        paths.manifest("ingest", "d1"),
+        paths.calibration_dir / "d1.json",
+        paths.drive_report_dir("d10") / "index.html",
+    ]
+    for path in mine + others:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"x")
+    assert sorted(incremental.drive_files(paths, "d1")) == sorted(mine)

@@ -51,7 +51,7 @@ from pipeline.paths import Paths
 
 #: Fault injection for tests: ``<drive>:<stage>[:<marker file>]`` (comma-separated for more)
 #: makes a worker process die (SIGKILL) halfway through writing that stage's first output for
-#: that drive; with a marker file (relative to the root), only while the marker does not exist
+#: that drive; with a marker file (relative to the root, or absolute), only while it does not exist
 #: yet (it is created first), i.e. once. Never acts in the command's own process.
 FAULT_ENV = "PIPELINE_FLEET_FAULT"
 
@@ -324,11 +324,14 @@ def _child(
     conn.close()
 
 
+#: Imported by the stages only when they first read or write a table: preloaded too, so that
+#: a fresh worker process per drive does not pay for them again.
+LAZY_IMPORTS: tuple[str, ...] = ("pyarrow.dataset", "pyarrow.pandas_compat")
+
+
 def _stage_modules() -> list[str]:
-    return [
-        "pipeline.fleet.executor",
-        *(registry.stage(s).module for s in registry.PER_DRIVE_STAGES),
-    ]
+    stages = [registry.stage(s).module for s in registry.PER_DRIVE_STAGES]
+    return ["pipeline.fleet.executor", *stages, *LAZY_IMPORTS]
 
 
 def _context():

@@ -31,7 +31,7 @@ from pipeline import registry
 from pipeline.config import PipelineConfig
 from pipeline.io.atomic import write_json
 from pipeline.io.hashing import file_hash
-from pipeline.paths import MANIFEST_FOLDER, Paths
+from pipeline.paths import MANIFEST_FOLDER, Paths, check_id
 
 #: Per-drive outputs of each per-drive stage: ("table", name), ("quality", stage),
 #: ("metrics", ""), ("report", "") -- the whole ``reports/drives/<drive>/`` folder.
@@ -244,13 +244,34 @@ def expected_record(
     }
 
 
+#: Suffixes of the per-drive files under ``processed/`` (tables, metrics, identification).
+DRIVE_FILE_SUFFIXES: tuple[str, ...] = (".parquet", ".json", ".yaml")
+
+
+def _drive_folders(paths: Paths) -> list[Path]:
+    """The folders of ``processed/`` that hold one file per drive: ``processed/<folder>`` and
+    ``processed/quality/<stage>`` (the only nested ones), calibration aside."""
+    if not paths.processed.is_dir():
+        return []
+    top = [e for e in paths.processed.iterdir() if e.is_dir() and not e.name.startswith(".")]
+    nested = []
+    for folder in top:
+        if folder.name == "quality":
+            nested += [e for e in folder.iterdir() if e.is_dir() and not e.name.startswith(".")]
+    return sorted(f for f in top + nested if f != paths.calibration_dir)
+
+
 def drive_files(paths: Paths, drive_id: str) -> dict[Path, tuple[int, int, int]]:
     """Every processed or report file of one drive, with (mtime_ns, size, inode).
 
-    ``processed/<folder>/<drive>.*``, ``processed/<folder>/<sub>/<drive>.*`` and everything in
-    ``reports/drives/<drive>/``; temporaries excluded.
+    ``processed/<folder>/<drive><suffix>`` and ``processed/quality/<stage>/<drive><suffix>``
+    for the :data:`DRIVE_FILE_SUFFIXES`, and everything in ``reports/drives/<drive>/``;
+    temporaries excluded. Looked up by name, not by listing the folders: with thousands of
+    drives a listing per stage and drive made a fleet run quadratic in the drive count.
     """
-    found = [*paths.processed.glob(f"*/{drive_id}.*"), *paths.processed.glob(f"*/*/{drive_id}.*")]
+    check_id(drive_id, "drive id")
+    folders = _drive_folders(paths)
+    found = [f / f"{drive_id}{suffix}" for f in folders for suffix in DRIVE_FILE_SUFFIXES]
     found += _files(paths.drive_report_dir(drive_id))
     out = {}
     for path in found:

@@ -1,13 +1,15 @@
 """A fleet without a shared filesystem: inputs and outputs in a store behind an fsspec URL.
 
 The store (``s3://bucket/prefix``, ``file:///path``, any fsspec URL) holds the repository's
-layout: ``raw/drives/<drive>/``, ``raw/vehicles/``, ``processed/calibration/`` and, per
+layout: ``raw/drives/<drive>/``, ``raw/vehicles/``, ``raw/calibration/``,
+``processed/calibration/`` and, per
 drive, ``processed/**/<drive>.*``, the manifests ``**/.manifest/<drive>.json`` and
 ``reports/drives/<drive>/``. A worker's task is a drive id, the store URL, its storage options
 and the (small) config; in a scratch folder of its own it
 
-1. downloads the drive's raw folder, its vehicle file, the calibrations and whatever outputs
-   and manifests of the drive the store already holds (so that unchanged stages are skipped);
+1. downloads the drive's raw folder, its vehicle file, the calibration sessions and their fits
+   and whatever outputs and manifests of the drive the store already holds (so that
+   unchanged stages are skipped);
 2. runs the drive's stages there (:func:`pipeline.fleet.executor.run_drive_task`);
 3. uploads the drive's outputs and manifests and deletes the drive's files in the store that
    the run no longer has; then removes the scratch folder.
@@ -152,10 +154,12 @@ def push_inputs(
     drives: Sequence[str] = (),
     storage_options: Mapping[str, Any] | None = None,
 ) -> None:
-    """Upload the local raw folders of ``drives``, every vehicle file and the calibrations."""
+    """Upload the local raw folders of ``drives``, every vehicle file, the calibration
+    sessions and their fits."""
     fs, root = filesystem(url, storage_options)
     files = [
         *_folder_files(paths.root, "raw/vehicles"),
+        *_folder_files(paths.root, "raw/calibration"),
         *_folder_files(paths.root, "processed/calibration"),
     ]
     for drive in drives:
@@ -188,6 +192,17 @@ def push_pages(paths: Paths, url: str, storage_options: Mapping[str, Any] | None
     upload(fs, root, files, paths.root)
 
 
+def _scratch_parent() -> str:
+    """A dask worker's own local directory (dask purges it when the worker dies, scratch of
+    a killed task included), else this process's current folder."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().local_directory)
+    except (ImportError, ValueError):  # not inside a dask worker
+        return os.getcwd()
+
+
 def run_store_task(
     config: PipelineConfig,
     url: str,
@@ -203,12 +218,12 @@ def run_store_task(
 
     fs, root = filesystem(url, storage_options)
     drive = check_id(task.drive_id, "drive id")
-    # in the worker's current folder: nothing here depends on where the repository is
-    scratch = Path(tempfile.mkdtemp(prefix=f"fleet-{drive}-", dir=os.getcwd()))
+    scratch = Path(tempfile.mkdtemp(prefix=f"fleet-{drive}-", dir=_scratch_parent()))
     try:
         paths = Paths.at(scratch)
         raw = _remote_files(fs, root, f"raw/drives/{drive}")
         inputs = [*raw, *_remote_files(fs, root, "processed/calibration")]
+        inputs += _remote_files(fs, root, "raw/calibration")  # drive.yaml names its gauges
         try:
             vehicle = str(read_yaml_remote(fs, root, f"raw/drives/{drive}/drive.yaml")["vehicle"])
             inputs.append(f"raw/vehicles/{check_id(vehicle, 'vehicle id')}.yaml")
