@@ -215,6 +215,9 @@ class Store:
 
     url: str
     options: tuple[tuple[str, object], ...] = ()
+    #: the driver's params.yaml bytes, written into each worker's scratch repository (the
+    #: pages' provenance hashes it); filled in by :func:`run_tasks`
+    params: bytes = b""
 
     def storage_options(self) -> dict:
         return dict(self.options)
@@ -253,7 +256,9 @@ def work(
         return run_drive_task(config, paths, task, in_worker=in_worker)
     from pipeline.fleet.remote import run_store_task
 
-    return run_store_task(config, store.url, store.storage_options(), task, in_worker)
+    return run_store_task(
+        config, store.url, store.storage_options(), task, in_worker, params=store.params
+    )
 
 
 def _died(
@@ -305,6 +310,8 @@ def run_tasks(
         raise InputError("fleet", "workers", "an integer >= 1", repr(workers))
     fault = os.environ.get(FAULT_ENV, "")
     tasks = [replace(t, fault=fault) if fault and not t.fault else t for t in tasks]
+    if store is not None and not store.params and paths.params.is_file():
+        store = replace(store, params=paths.params.read_bytes())
     if scheduler:
         return _run_dask(config, paths, tasks, scheduler, retries, store)
     if workers == 1 or (len(tasks) <= 1 and not fault):

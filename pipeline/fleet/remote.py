@@ -22,7 +22,6 @@ manifests hold paths relative to the repository, so outputs are byte-identical t
 
 from __future__ import annotations
 
-import os
 import posixpath
 import shutil
 import tempfile
@@ -192,15 +191,15 @@ def push_pages(paths: Paths, url: str, storage_options: Mapping[str, Any] | None
     upload(fs, root, files, paths.root)
 
 
-def _scratch_parent() -> str:
+def _scratch_parent() -> str | None:
     """A dask worker's own local directory (dask purges it when the worker dies, scratch of
-    a killed task included), else this process's current folder."""
+    a killed task included), else None: the system's temporary folder."""
     try:
         from distributed import get_worker
 
         return str(get_worker().local_directory)
     except (ImportError, ValueError):  # not inside a dask worker
-        return os.getcwd()
+        return None
 
 
 def run_store_task(
@@ -209,9 +208,11 @@ def run_store_task(
     storage_options: Mapping[str, Any] | None,
     task,
     in_worker: bool = True,
+    params: bytes = b"",
 ):
     """Run one :class:`~pipeline.fleet.executor.DriveTask` against the store (see the module
-    docstring); its :class:`~pipeline.fleet.executor.DriveOutcome`. Never raises for the
+    docstring); its :class:`~pipeline.fleet.executor.DriveOutcome`. ``params`` (the driver's
+    params.yaml) is written into the scratch repository for the pages. Never raises for the
     drive's own errors (they are in the outcome); store errors propagate (the executor
     retries the drive)."""
     from pipeline.fleet.executor import run_drive_task
@@ -229,6 +230,8 @@ def run_store_task(
             inputs.append(f"raw/vehicles/{check_id(vehicle, 'vehicle id')}.yaml")
         except Exception:  # a missing or broken drive.yaml: the ingest stage reports it
             pass
+        if params:
+            paths.params.write_bytes(params)
         before = drive_outputs_remote(fs, root, drive)
         download(fs, root, [p for p in inputs if fs.exists(_join(root, p))] + before, scratch)
         outcome = run_drive_task(config, paths, task, in_worker=in_worker)

@@ -12,7 +12,8 @@ N drives. Measured at each N (wall times on this machine, so shared-machine nois
 - ``noop_drive_s``: the executor's whole stage chain for one drive when every stage is fresh
   (manifest reads, input hashes, output hashes), i.e. the per-drive cost of a fleet run that
   has nothing to do; ``drive_files_s``: one listing of a drive's processed files (the executor
-  takes two per stage run); ``prune_stale_s``: a DVC stage's removal of dropped drives;
+  takes two per stage run; the fastest of 5); ``prune_stale_s``: a DVC stage's removal of
+  dropped drives;
 - ``manifests``, ``manifest_bytes``, ``output_files``: the manifests and per-drive files;
 - ``fleet_scan_s``: the fleet report's inputs (drive.yaml of every drive, the lazy scan of the
   comparison tables collected, every compare manifest read for the provenance);
@@ -145,7 +146,7 @@ def measure(root: Path, drives: Sequence[str], dvc: bool = True) -> dict[str, An
         run_drive_task, config, paths, DriveTask(SEED, PER_DRIVE_STAGES), False
     )
     out["noop_drive_skipped"] = len(outcome.skipped)
-    out["drive_files_s"], _ = _timed(incremental.drive_files, paths, SEED)
+    out["drive_files_s"] = min(_timed(incremental.drive_files, paths, SEED)[0] for _ in range(5))
     out["prune_stale_s"], _ = _timed(incremental.prune_stale, paths, "compare", drives)
     manifests = list(paths.processed.rglob(".manifest/*.json"))
     manifests += list(paths.reports.rglob(".manifest/*.json"))
