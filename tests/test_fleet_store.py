@@ -4,6 +4,7 @@ The S3 round trip with a dask cluster is in tests/test_fleet_executor.py (slow).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -12,69 +13,79 @@ from pipeline.errors import InputError
 from pipeline.fleet import remote
 from pipeline.paths import Paths
 
-FILES = (
+INPUTS = (
     "raw/drives/d1/drive.yaml",
     "raw/drives/d1/strain.csv",
     "raw/drives/d10/drive.yaml",
     "raw/vehicles/car.yaml",
+    "raw/calibration/g1/2026-01-01.csv",
     "processed/calibration/g1.json",
-    "processed/signals/d1.parquet",
-    "processed/signals/d10.parquet",
-    "processed/signals/.manifest/d1.json",
-    "processed/quality/ingest/d1.parquet",
-    "processed/identification/d1.yaml",
-    "processed/identification/d1.json",
-    "reports/drives/d1/index.html",
-    "reports/drives/d1/figure.png",
-    "reports/drives/d10/index.html",
-    "reports/drives/.manifest/d1.json",
-    "reports/drives/.manifest/d10.json",
 )
-D1_OUTPUTS = sorted(
-    f for f in FILES if not f.startswith(("raw/", "processed/calibration")) and "d10" not in f
-)
+#: per drive: (stage, the outputs its manifest records)
+OUTPUTS = {
+    "ingest": ("processed/signals/{d}.parquet", "processed/quality/ingest/{d}.parquet"),
+    "identify": ("processed/identification/{d}.yaml", "processed/identification/{d}.json"),
+    "report": ("reports/drives/{d}/index.html", "reports/drives/{d}/figures/a.png"),
+}
 
 
-def _tree(root: Path, files=FILES) -> None:
-    for name in files:
+def _drive(root: Path, drive: str) -> list[str]:
+    """The drive's outputs and manifests below ``root``; their relative paths."""
+    paths = Paths.at(root)
+    names = []
+    for stage, outputs in OUTPUTS.items():
+        recorded = [o.format(d=drive) for o in outputs]
+        for name in recorded:
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).write_text(name)
+        manifest = paths.manifest(stage, drive)
+        manifest.parent.mkdir(parents=True, exist_ok=True)
+        manifest.write_text(json.dumps({"outputs": dict.fromkeys(recorded, "hash")}))
+        names += [*recorded, manifest.relative_to(root).as_posix()]
+    return sorted(names)
+
+
+def _inputs(root: Path) -> None:
+    for name in INPUTS:
         (root / name).parent.mkdir(parents=True, exist_ok=True)
         (root / name).write_text(name)
 
 
-def test_a_drives_outputs_are_found_alike_in_the_store_and_here(tmp_path):
+def test_a_drives_outputs_are_found_by_its_manifests_alike_in_the_store_and_here(tmp_path):
     local = tmp_path / "repo"
-    _tree(local)
-    assert remote.drive_outputs_local(Paths.at(local), "d1") == D1_OUTPUTS
-    fs, root = remote.filesystem((tmp_path / "store").as_uri())
-    remote.upload(fs, root, FILES, local)
-    assert remote.drive_outputs_remote(fs, root, "d1") == D1_OUTPUTS
-    assert remote.raw_size((tmp_path / "store").as_uri(), None, "d1") == len(
-        "raw/drives/d1/drive.yaml"
-    ) + len("raw/drives/d1/strain.csv")
-    assert remote.raw_size((tmp_path / "store").as_uri(), None, "nosuch") == 0
+    _inputs(local)
+    mine, other = _drive(local, "d1"), _drive(local, "d10")
+    (local / "processed/signals/d1.unrecorded.parquet").write_text("x")
+    assert remote.drive_outputs_local(Paths.at(local), "d1") == mine
+    url = (tmp_path / "store").as_uri()
+    fs, root = remote.filesystem(url)
+    remote.upload(fs, root, [*INPUTS, *mine, *other], local)
+    assert remote.drive_outputs_remote(fs, root, "d1") == mine
+    assert remote.drive_outputs_remote(fs, root, "nosuch") == []
+    raw = len("raw/drives/d1/drive.yaml") + len("raw/drives/d1/strain.csv")
+    assert remote.raw_size(url, None, "d1") == raw
+    assert remote.raw_size(url, None, "nosuch") == 0
 
 
 def test_push_then_pull_copies_inputs_up_and_outputs_down_and_drops_stale_ones(tmp_path):
     driver = tmp_path / "driver"
-    _tree(driver, [f for f in FILES if f.startswith(("raw/", "processed/calibration"))])
+    _inputs(driver)
     url = (tmp_path / "store").as_uri()
     remote.push_inputs(Paths.at(driver), url, ["d1"])
     fs, root = remote.filesystem(url)
     stored = sorted(p[len(root) + 1 :] for p in fs.find(root))
-    assert stored == sorted(
-        f for f in FILES if f.startswith(("raw/drives/d1/", "raw/vehicles", "processed/cal"))
-    )
+    assert stored == sorted(f for f in INPUTS if not f.startswith("raw/drives/d10"))
     # a worker's outputs arrive in the store; the driver pulls them and drops what is gone
-    worker = tmp_path / "worker"
-    _tree(worker, D1_OUTPUTS)
-    remote.upload(fs, root, D1_OUTPUTS, worker)
-    stale = driver / "processed/roughness/d1.parquet"
+    mine = _drive(tmp_path / "worker", "d1")
+    remote.upload(fs, root, mine, tmp_path / "worker")
+    stale = Paths.at(driver).manifest("simulate", "d1")
     stale.parent.mkdir(parents=True)
-    stale.write_text("old")
+    stale.write_text(json.dumps({"outputs": {"processed/simulated/d1.parquet": "h"}}))
+    (driver / "processed/simulated/d1.parquet").write_text("old")
     remote.pull_outputs(Paths.at(driver), url, ["d1"])
-    assert not stale.exists()
-    for name in D1_OUTPUTS:
-        assert (driver / name).read_text() == name
+    assert not stale.exists() and not (driver / "processed/simulated/d1.parquet").exists()
+    for name in mine:
+        assert (driver / name).read_bytes() == (tmp_path / "worker" / name).read_bytes()
 
 
 def test_a_url_without_a_backend_is_one_clear_error():

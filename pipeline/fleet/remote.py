@@ -2,14 +2,15 @@
 
 The store (``s3://bucket/prefix``, ``file:///path``, any fsspec URL) holds the repository's
 layout: ``raw/drives/<drive>/``, ``raw/vehicles/``, ``raw/calibration/``,
-``processed/calibration/`` and, per
-drive, ``processed/**/<drive>.*``, the manifests ``**/.manifest/<drive>.json`` and
-``reports/drives/<drive>/``. A worker's task is a drive id, the store URL, its storage options
-and the (small) config; in a scratch folder of its own it
+``processed/calibration/`` and, per drive, its manifests
+``<stage folder>/.manifest/<drive>.json`` and the outputs they record
+(``processed/**/<drive>.*``, ``reports/drives/<drive>/``). A worker's task is a drive id, the
+store URL, its storage options and the (small) config; in a scratch folder of its own it
 
 1. downloads the drive's raw folder, its vehicle file, the calibration sessions and their fits
-   and whatever outputs and manifests of the drive the store already holds (so that
-   unchanged stages are skipped);
+   and the drive's manifests with the outputs they record (so that unchanged stages are
+   skipped), all by name: no listing of the per-drive folders, whose size grows with the
+   fleet;
 2. runs the drive's stages there (:func:`pipeline.fleet.executor.run_drive_task`);
 3. uploads the drive's outputs and manifests and deletes the drive's files in the store that
    the run no longer has; then removes the scratch folder.
@@ -22,6 +23,7 @@ manifests hold paths relative to the repository, so outputs are byte-identical t
 
 from __future__ import annotations
 
+import json
 import posixpath
 import shutil
 import tempfile
@@ -29,6 +31,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from pipeline import registry
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.paths import MANIFEST_FOLDER, Paths, check_id
@@ -75,17 +78,29 @@ def _remote_files(fs, root: str, prefix: str) -> list[str]:
     return sorted(p[start:] for p in found if not p.endswith("/"))
 
 
-def _drive_pattern(relative: str, drive_id: str) -> bool:
-    """Whether ``relative`` (a path in the repository layout) is one of the drive's outputs."""
-    parts = relative.split("/")
-    name = parts[-1]
-    if parts[:2] == ["reports", "drives"]:
-        if len(parts) == 4 and parts[2] == MANIFEST_FOLDER:
-            return name == f"{drive_id}.json"
-        return len(parts) > 3 and parts[2] == drive_id
-    if parts[0] != "processed" or (len(parts) > 1 and parts[1] == "calibration"):
-        return False
-    return name.startswith(f"{drive_id}.") and name.rsplit(".", 1)[0] == drive_id
+def manifest_keys(drive_id: str) -> list[str]:
+    """The relative paths of the drive's manifests, one per per-drive stage."""
+    drive = check_id(drive_id, "drive id")
+    return [
+        f"{registry.stage(stage).outs[0].path}/{MANIFEST_FOLDER}/{drive}.json"
+        for stage in registry.PER_DRIVE_STAGES
+    ]
+
+
+def _recorded(manifests: Iterable[tuple[str, bytes | None]]) -> list[str]:
+    """The manifests that exist and every output they record (relative paths)."""
+    out = []
+    for key, content in manifests:
+        if content is None:
+            continue
+        out.append(key)
+        try:
+            outputs = json.loads(content).get("outputs", {})
+        except (ValueError, AttributeError):  # a broken manifest: its stage reruns anyway
+            continue
+        if isinstance(outputs, dict):
+            out += [name for name in outputs if isinstance(name, str)]
+    return sorted(set(out))
 
 
 def raw_size(url: str, storage_options: Mapping[str, Any] | None, drive_id: str) -> int:
@@ -98,22 +113,30 @@ def raw_size(url: str, storage_options: Mapping[str, Any] | None, drive_id: str)
 
 
 def drive_outputs_remote(fs, root: str, drive_id: str) -> list[str]:
-    """The drive's output and manifest files in the store (relative paths)."""
-    found = _remote_files(fs, root, "processed") + _remote_files(fs, root, "reports/drives")
-    return [p for p in found if _drive_pattern(p, drive_id)]
+    """The drive's manifests in the store and the outputs they record (relative paths).
+
+    Read by name from the manifests, never by listing the per-drive folders: one task's cost
+    does not grow with the number of drives in the store.
+    """
+
+    def content(key: str) -> bytes | None:
+        try:
+            return fs.cat_file(_join(root, key))
+        except FileNotFoundError:
+            return None
+
+    return _recorded((key, content(key)) for key in manifest_keys(drive_id))
 
 
 def drive_outputs_local(paths: Paths, drive_id: str) -> list[str]:
-    """The drive's output and manifest files below ``paths.root`` (relative paths)."""
-    out = []
-    for folder in (paths.processed, paths.drive_reports):
-        if folder.is_dir():
-            for path in folder.rglob("*"):
-                relative = path.relative_to(paths.root).as_posix()
-                if path.is_file() and not path.name.endswith(".tmp"):
-                    if _drive_pattern(relative, drive_id):
-                        out.append(relative)
-    return sorted(out)
+    """The drive's manifests below ``paths.root`` and the outputs they record that exist."""
+
+    def content(key: str) -> bytes | None:
+        path = paths.root / key
+        return path.read_bytes() if path.is_file() else None
+
+    found = _recorded((key, content(key)) for key in manifest_keys(drive_id))
+    return [name for name in found if (paths.root / name).is_file()]
 
 
 def download(fs, root: str, relatives: Iterable[str], local_root: Path) -> None:
