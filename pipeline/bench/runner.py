@@ -22,7 +22,15 @@ from pathlib import Path
 from typing import Any
 
 #: Cases in the order they run (the cheap ones first).
-CASES: tuple[str, ...] = ("iri", "vehicle", "kalman", "identify", "road_estimate", "end_to_end")
+CASES: tuple[str, ...] = (
+    "iri",
+    "vehicle",
+    "kalman",
+    "identify",
+    "road_estimate",
+    "end_to_end",
+    "fleet",
+)
 
 #: Cases run only when named (``bench profile``): views that explain others, without targets.
 VIEWS: tuple[str, ...] = ("profile",)
@@ -102,6 +110,9 @@ TARGETS: tuple[Target, ...] = (
         "peak RSS of run --drive, one-hour drive at 1 kHz from one MDF4 file, MiB",
     ),
     Target("identify", "ratio", "<=", 5.0, "identify vs the simulate stage, one 10 km drive"),
+    Target("fleet", "parallel_efficiency", ">=", 0.85, "fleet on 2 local workers vs serial"),
+    Target("fleet", "dask_parallel_efficiency", ">=", 0.8, "fleet on a 2-worker dask cluster"),
+    Target("fleet", "byte_identical", ">=", 1, "parallel fleet outputs = serial bytes (1 = yes)"),
 )
 
 
