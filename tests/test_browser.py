@@ -272,20 +272,21 @@ def test_the_summary_answers_in_the_first_viewport_without_horizontal_scroll(ser
     assert table["bottom"] <= 900 and table["right"] <= 1400, table
     assert warnings["bottom"] <= 900, warnings
     assert "warnings" in probe["warningsText"]
-    # what a reader of that screen can state: DLC at 80 km/h measured and simulated, IRI,
-    # lift-off in %
+    # what a reader of that screen can state: DLC at 80 km/h measured and simulated (by the
+    # identified car, the nominal one beside it), IRI, lift-off in %
     header = probe["header"]
     for column in (
         "speed class [km/h]",
         "IRI [m/km]",
         "DLC measured [-]",
-        "DLC simulated [-]",
+        "DLC simulated, identified [-]",
+        "DLC simulated, nominal [-]",
         "lift-off measured [%]",
         "lift-off simulated [%]",
     ):
         assert column in header, header
     row = next(r for r in probe["cells"] if r[0] == "80")
-    for column in ("DLC measured [-]", "DLC simulated [-]", "IRI [m/km]"):
+    for column in ("DLC measured [-]", "DLC simulated, identified [-]", "IRI [m/km]"):
         assert 0 < float(row[header.index(column)]) < 30
 
 
