@@ -11,6 +11,7 @@ stages:
       - pipeline/__init__.py
       - pipeline/errors.py
       - pipeline/ingestion/__init__.py
+      - pipeline/ingestion/drive.py
       - pipeline/ingestion/preprocess.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py

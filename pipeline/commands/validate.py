@@ -183,8 +183,8 @@ def _config(paths: Paths, drive_id: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    from pipeline.ingestion.drive import ingest_drive, speed_plan
     from pipeline.io.vehicle import read_vehicle
-    from pipeline.stages.ingest import ingest_drive, speed_plan
 
     folder = _folder(args.drive_dir)
     in_repository = folder.parent.name == "drives" and folder.parent.parent.name == "raw"

@@ -1,0 +1,348 @@
+"""A raw drive read into SI signals, a profile and quality rows (stage ``ingest``'s compute).
+
+Each source (strain, speed, road) is read through :mod:`pipeline.io.sources` (CSV, Parquet,
+MDF, TDMS; ERD for a road), its channels corrected by their gain/offset/sign and converted to
+SI, its times put on the strain logger's clock (epoch times referred to the strain record's
+first sample, then ``time_offset_s`` added), and checked for physical plausibility. A drive
+without ``road`` gets a profile without rows (:func:`no_profile`) and a flagged quality row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pipeline import schema
+from pipeline.config import IngestSettings, PipelineConfig
+from pipeline.errors import InputError
+from pipeline.ingestion import preprocess
+from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
+from pipeline.io.erd import read_erd
+from pipeline.io.sources import SourceSpec, check_unit, read_source
+from pipeline.paths import Paths
+from pipeline.quality import QualityRow, quality_frame
+from pipeline.units import SPEED_UNITS, TIME_UNITS
+
+PROFILE_INTERVAL_M = 0.1
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    meta: DriveMeta
+    signals: pd.DataFrame
+    profile: pd.DataFrame
+    quality: pd.DataFrame
+
+    @property
+    def survey_range_m(self) -> tuple[float, float] | None:
+        """Drive distance (m, before alignment) the survey covers; None for on-car heights."""
+        rows = self.quality.set_index("check")["value"]
+        if "survey covers from" not in rows.index:
+            return None
+        return float(rows["survey covers from"]), float(rows["survey covers to"])
+
+
+def speed_plan(config: PipelineConfig) -> preprocess.SpeedPlan:
+    """The speed plan of ``config`` (its segmentation's classes and class tolerance)."""
+    return preprocess.SpeedPlan(
+        tuple(config.segmentation.speed_classes_kmh),
+        float(config.segmentation.class_tolerance_kmh),
+    )
+
+
+def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):
+    """Times of a source on the strain clock: epoch times minus the reference (the strain
+    record's first epoch time), plus the source's offset."""
+    if spec.epoch:
+        if reference is None:
+            raise InputError(
+                yaml,
+                f"key {spec.key}.epoch",
+                "epoch times in the strain source too (strain.epoch: true), so that the clocks "
+                "can be matched",
+                "strain times relative to its start",
+            )
+        time = time - reference
+    elif reference is not None:
+        raise InputError(
+            yaml,
+            f"key {spec.key}.epoch",
+            "true (the strain source's times are epoch times; set time_offset_s for a "
+            "relative clock)",
+            "false",
+        )
+    if spec.time_offset_s:
+        time = time + spec.time_offset_s
+    return time
+
+
+def ingest_drive(
+    paths: Paths,
+    drive_id: str,
+    settings: IngestSettings,
+    *,
+    plan: preprocess.SpeedPlan,
+    meta: DriveMeta | None = None,
+) -> IngestResult:
+    """Read, validate and convert one raw drive; write nothing.
+
+    ``plan`` is the speed plan the declared speed unit is checked against
+    (:func:`speed_plan` of the config).
+    """
+    meta = meta or read_drive_meta(paths, drive_id)
+    yaml = str(meta.source)
+    strain, speed = meta.strain, meta.speed
+
+    spec = strain.source
+    data = read_source(spec, list(strain.channels.values()), allow_missing=True)
+    reference = float(data.axis[0]) if spec.epoch else None
+    strain_time = _relative_time(data.axis, spec, reference, yaml)
+    strain_file = str(spec.file)
+    preprocess.check_time_axis(
+        strain_time,
+        source=strain_file,
+        column=data.axis_name,
+        row_offset=data.rows,
+        max_jitter=settings.max_sample_interval_jitter,
+        intervals=preprocess.IntervalCheck(
+            1.0 / settings.max_strain_rate_hz,
+            1.0 / settings.min_strain_rate_hz,
+            "strain",
+            "strain.time_unit",
+            spec.time_unit,
+            TIME_UNITS,
+        )
+        if spec.time is not None
+        else None,
+    )
+    volts = {}
+    for wheel, channel in strain.channels.items():
+        check_unit(spec, channel, data.units.get(channel.name), strain.unit, "strain.unit")
+        volts[wheel] = data.values.pop(channel.name) * strain.volt_scale_V
+        preprocess.check_range(
+            volts[wheel],
+            settings.max_abs_voltage_V,
+            source=strain_file,
+            column=channel.name,
+            row_offset=data.rows,
+            what=f"a voltage in V (unit {strain.volt_scale_V:g} V)",
+        )
+        preprocess.check_dropouts(
+            volts[wheel],
+            strain_time,
+            source=strain_file,
+            column=channel.name,
+            row_offset=data.rows,
+            max_dropout_s=settings.max_dropout_s,
+        )
+    del data
+
+    speed_time, speed_mps, speed_data, speed_column = _read_speed(
+        meta, settings, reference, strain_time
+    )
+    preprocess.check_speed_plan(
+        speed_mps,
+        source=str(speed.file),
+        column=speed_column,
+        unit_key="speed.unit",
+        declared=speed.unit,
+        units=SPEED_UNITS,
+        classes_kmh=plan.classes_kmh if speed.channel is not None else (),
+        tolerance_kmh=plan.tolerance_kmh,
+        standstill_speed_mps=settings.standstill_speed_mps,
+    )
+    signals = preprocess.build_signals(
+        strain_time,
+        volts,
+        speed_time,
+        speed_mps,
+        speed_gap_s=settings.speed_gap_s,
+        min_stop_s=settings.min_stop_s,
+        standstill_speed_mps=settings.standstill_speed_mps,
+    )
+    del volts, speed_data
+    profile = _read_profile(meta, settings, signals.signals, reference)
+    quality = quality_frame([*signals.quality, *profile.quality])
+    return IngestResult(meta, signals.signals, profile.profile, quality)
+
+
+def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time):
+    speed = meta.speed
+    spec = speed.source
+    channels = [speed.channel] if speed.channel is not None else [speed.latitude, speed.longitude]
+    data = read_source(spec, channels)
+    speed_time = _relative_time(data.axis, spec, reference, str(meta.source))
+    preprocess.check_time_axis(
+        speed_time,
+        source=str(spec.file),
+        column=data.axis_name,
+        row_offset=data.rows,
+        max_jitter=None if speed.channel is not None else settings.max_sample_interval_jitter,
+        intervals=preprocess.IntervalCheck(
+            settings.min_speed_interval_s,
+            settings.max_speed_interval_s,
+            "speed",
+            "speed.time_unit",
+            spec.time_unit,
+            TIME_UNITS,
+        )
+        if spec.time is not None
+        else None,
+    )
+    if speed.channel is not None:
+        column = speed.channel.name
+        check_unit(spec, speed.channel, data.units.get(column), speed.unit, "speed.unit")
+        speed_mps = data.values[column] * speed.speed_scale_mps
+    else:
+        column = speed.latitude.name
+        for channel in channels:
+            check_unit(spec, channel, data.units.get(channel.name), "deg", f"{channel.key}")
+        speed_mps = preprocess.gps_speed(
+            speed_time,
+            data.values[speed.latitude.name],
+            data.values[speed.longitude.name],
+            smoothing_s=speed.smoothing_s,
+            source=str(spec.file),
+        )
+    preprocess.check_range(
+        speed_mps,
+        settings.max_speed_mps,
+        source=str(spec.file),
+        column=column,
+        row_offset=data.rows,
+        what="a speed in m/s after unit conversion",
+        lower=0.0,
+    )
+    preprocess.check_speed_record(
+        speed_time,
+        speed_mps,
+        strain_time,
+        source=str(spec.file),
+        time_column=data.axis_name,
+        speed_column=column,
+        row_offset=data.rows,
+        min_overlap=settings.min_speed_overlap,
+        max_gap_s=settings.max_speed_gap_s,
+        standstill_speed_mps=settings.standstill_speed_mps,
+    )
+    return speed_time, speed_mps, data, column
+
+
+def _read_road(meta: DriveMeta, reference):
+    """The road source's axis (s or m) and heights (m), with the rows for errors."""
+    road = meta.road
+    spec = road.source
+    if spec.format == "erd":
+        erd = read_erd(road.file)
+        for track, channel in road.tracks.items():
+            if channel.name not in erd.channels:
+                raise InputError(
+                    str(meta.source),
+                    f"key road.tracks.{track}",
+                    f"a channel of {road.file.name}: {sorted(erd.channels)}",
+                    repr(channel.name),
+                )
+        # an ERD carries its own units: the axis is distance in m after reading
+        heights = {t: c.apply(erd.channels[c.name]) for t, c in road.tracks.items()}
+        return erd.distance_m, heights, 0, road.axis.name if road.axis else "distance"
+    channels = list(road.tracks.values())
+    if spec.format in ("csv", "parquet"):
+        axis_spec = road.axis
+        spec = dataclasses.replace(spec, time=axis_spec.name, time_scale_s=1.0)
+    elif road.axis is not None:
+        channels.append(road.axis)
+    data = read_source(spec, channels, allow_missing=True)
+    for channel in road.tracks.values():
+        check_unit(spec, channel, data.units.get(channel.name), road.unit, "road.unit")
+    if spec.format in ("csv", "parquet"):
+        axis = road.axis.apply(data.axis) * road.axis_scale
+        name = road.axis.name
+    elif road.axis is not None:
+        axis = data.values[road.axis.name] * road.axis_scale
+        name = road.axis.name
+    else:
+        axis, name = data.axis, data.axis_name
+    if road.axis_is_time:
+        axis = _relative_time(axis, spec, reference, str(meta.source))
+    heights = {t: data.values[c.name] * road.height_scale_m for t, c in road.tracks.items()}
+    return axis, heights, data.rows, name
+
+
+def no_profile() -> preprocess.ProfileResult:
+    """The profile of a drive without road input: no rows, the profile's columns.
+
+    Written (not left out) so that every stage reads the same tables; the stages that need a
+    road check ``DriveMeta.road`` and say why they do without it.
+    """
+    frame = pd.DataFrame(
+        {
+            schema.DISTANCE: np.array([], dtype=float),
+            **{schema.height(t): np.array([], dtype=float) for t in schema.TRACKS},
+        }
+    )
+    row = QualityRow("ingest", "road input", "road", "flagged", 0, 0, detail=NO_ROAD)
+    return preprocess.ProfileResult(frame, [row])
+
+
+def _read_profile(meta: DriveMeta, settings: IngestSettings, signals: pd.DataFrame, reference):
+    road = meta.road
+    if road is None:
+        return no_profile()
+    axis, heights, rows, axis_name = _read_road(meta, reference)
+    preprocess.check_time_axis(
+        axis,
+        source=str(road.file),
+        column=axis_name,
+        row_offset=rows,
+        max_jitter=None,
+        quantity="time" if road.axis_is_time else "distance",
+        unit="s" if road.axis_is_time else "m",
+    )
+    for track, channel in road.tracks.items():
+        preprocess.check_range(
+            heights[track],
+            settings.max_abs_height_m,
+            source=str(road.file),
+            column=channel.name,
+            row_offset=rows,
+            what="a road height in m after unit conversion",
+        )
+    if road.axis_is_time:
+        return preprocess.profile_from_time_axis(
+            axis,
+            heights,
+            signals,
+            sample_interval_m=PROFILE_INTERVAL_M,
+            max_gap_m=settings.max_profile_gap_m,
+        )
+    drive_distance = signals[schema.DISTANCE].to_numpy()
+    if meta.speed.channel is not None:
+        preprocess.check_drive_length(
+            axis,
+            float(drive_distance[-1]),
+            source=str(meta.speed.file),
+            column=meta.speed.channel.name,
+            unit_key="speed.unit",
+            declared=meta.speed.unit,
+            units=SPEED_UNITS,
+        )
+    preprocess.check_profile_coverage(
+        axis,
+        float(drive_distance[-1]),
+        source=str(road.file),
+        column=axis_name,
+        min_coverage=settings.min_profile_coverage,
+    )
+    result = preprocess.profile_from_distance_axis(
+        axis,
+        heights,
+        source=str(road.file),
+        column=axis_name,
+        row_offset=rows,
+        max_gap_m=settings.max_profile_gap_m,
+    )
+    coverage = preprocess.profile_coverage_rows(axis[np.isfinite(axis)], drive_distance)
+    return preprocess.ProfileResult(result.profile, [*result.quality, *coverage])
