@@ -8,8 +8,10 @@ result (``--json``). ``PIPELINE_PROGRESS=0`` in the environment (``run --quiet``
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 
 #: Environment variable: ``0`` turns the progress lines off (inherited by worker processes).
 ENV = "PIPELINE_PROGRESS"
@@ -47,3 +49,18 @@ def recorded(clear: bool = False) -> list[tuple[str, str, float | None]]:
     if clear:
         _RECORDED.clear()
     return out
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """No progress lines, in this process and the workers it starts meanwhile (they inherit
+    the environment); the previous setting restored after."""
+    before = os.environ.get(ENV)
+    os.environ[ENV] = "0"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before

@@ -41,6 +41,7 @@ from typing import Any
 
 import yaml
 
+from pipeline import progress
 from pipeline.errors import InputError
 
 N_DRIVES = 6
@@ -151,21 +152,6 @@ def _dask_cluster(workers: int):
         yield cluster, time.perf_counter() - start
 
 
-@contextlib.contextmanager
-def _quiet():
-    from pipeline import progress
-
-    before = os.environ.get(progress.ENV)
-    os.environ[progress.ENV] = "0"  # inherited by worker processes started meanwhile
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(progress.ENV, None)
-        else:
-            os.environ[progress.ENV] = before
-
-
 def _overhead(run: dict[str, Any], n: int, workers: int) -> float:
     return (workers * run["wall_s"] - run["tasks_s"]) / n
 
@@ -188,7 +174,7 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
         "cpu_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
     }
     runs: dict[str, dict[str, Any]] = {}
-    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as folder, _quiet():
+    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as folder, progress.quiet():
         work = Path(folder)
         fleet_repository(source, work / "base", n_drives, SECTION_M)
         fleet_repository(source, work / "tiny", n_tiny, TINY_SECTION_M)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import sys
 import time
 
@@ -156,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             stack.enter_context(contextlib.redirect_stdout(sys.stderr))
         if args.quiet:
-            stack.enter_context(_quiet())
+            stack.enter_context(progress.quiet())
         outcomes, report, seconds = _work(args, paths, config, drives, workers)
     ok = [o.drive_id for o in outcomes if o.status == "ok"]
     failed = [o for o in outcomes if o.status != "ok"]
@@ -192,20 +191,6 @@ def _summary(outcome) -> dict:
     if outcome.input_error is not None:
         summary["input_error"] = InputError(*outcome.input_error).as_dict()
     return summary
-
-
-@contextlib.contextmanager
-def _quiet():
-    """No progress lines, in this process and the workers it starts (they inherit the env)."""
-    before = os.environ.get(progress.ENV)
-    os.environ[progress.ENV] = "0"
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(progress.ENV, None)
-        else:
-            os.environ[progress.ENV] = before
 
 
 def _work(args, paths: Paths, config, drives: list[str], workers: int):
