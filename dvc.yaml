@@ -266,6 +266,7 @@ stages:
       - pipeline/road/statistics.py
       - pipeline/road_estimate/estimate.py
       - pipeline/road_estimate/model.py
+      - pipeline/road_estimate/reference.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py

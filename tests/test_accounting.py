@@ -9,9 +9,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline.config import load_config
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion.drive import ingest_drive
 from pipeline.io.drive import read_drive_meta
 from pipeline.paths import Paths
+from pipeline.stages.ingest import speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,10 +14,11 @@ import yaml
 from pipeline.cli import main
 from pipeline.config import IngestSettings, load_config
 from pipeline.errors import InputError
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion.drive import ingest_drive
 from pipeline.io.raw_writer import write_raw_drive
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
+from pipeline.stages.ingest import speed_plan
 from pipeline.synth.drive import DriveSpec, synthesize_drive
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,8 +13,9 @@ from asammdf import MDF
 from pipeline.bench.case_end_to_end import to_mdf4
 from pipeline.cli import main
 from pipeline.config import IngestSettings, load_config
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion.drive import ingest_drive
 from pipeline.paths import Paths
+from pipeline.stages.ingest import speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The shipped params.yaml's speed plan (the test repositories copy it).

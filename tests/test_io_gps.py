@@ -17,9 +17,10 @@ import pandas as pd
 import yaml
 
 from pipeline.config import IngestSettings, load_config
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion.drive import ingest_drive
 from pipeline.ingestion.preprocess import gps_speed, local_enu_m
 from pipeline.paths import Paths
+from pipeline.stages.ingest import speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The shipped params.yaml's speed plan (the test repositories copy it).

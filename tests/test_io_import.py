@@ -17,8 +17,9 @@ from nptdms import ChannelObject, TdmsWriter
 from pipeline.cli import main
 from pipeline.commands.import_ import wheel_of
 from pipeline.config import IngestSettings, load_config
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion.drive import ingest_drive
 from pipeline.paths import Paths
+from pipeline.stages.ingest import speed_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The shipped params.yaml's speed plan (the test repositories copy it).

@@ -183,8 +183,9 @@ def _config(paths: Paths, drive_id: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    from pipeline.ingestion.drive import ingest_drive, speed_plan
+    from pipeline.ingestion.drive import ingest_drive
     from pipeline.io.vehicle import read_vehicle
+    from pipeline.stages.ingest import speed_plan
 
     folder = _folder(args.drive_dir)
     in_repository = folder.parent.name == "drives" and folder.parent.parent.name == "raw"

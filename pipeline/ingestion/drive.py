@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
-from pipeline.config import IngestSettings, PipelineConfig
+from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
@@ -43,14 +43,6 @@ class IngestResult:
         if "survey covers from" not in rows.index:
             return None
         return float(rows["survey covers from"]), float(rows["survey covers to"])
-
-
-def speed_plan(config: PipelineConfig) -> preprocess.SpeedPlan:
-    """The speed plan of ``config`` (its segmentation's classes and class tolerance)."""
-    return preprocess.SpeedPlan(
-        tuple(config.segmentation.speed_classes_kmh),
-        float(config.segmentation.class_tolerance_kmh),
-    )
 
 
 def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):

@@ -6,26 +6,37 @@ The reading, conversion and plausibility checks are :func:`pipeline.ingestion.dr
 from __future__ import annotations
 
 from pipeline.config import PipelineConfig
-from pipeline.ingestion.drive import ingest_drive, speed_plan
+from pipeline.ingestion import preprocess
+from pipeline.ingestion.drive import ingest_drive
+from pipeline.io.drive import read_drive_meta
 from pipeline.io.parquet import write_table
 from pipeline.paths import Paths
 
-__all__ = ["ingest_drive", "run_drive", "speed_plan"]
+__all__ = ["run_drive", "speed_plan"]
+
+
+def speed_plan(config: PipelineConfig) -> preprocess.SpeedPlan:
+    """The speed plan of ``config`` (its segmentation's classes and class tolerance)."""
+    return preprocess.SpeedPlan(
+        tuple(config.segmentation.speed_classes_kmh),
+        float(config.segmentation.class_tolerance_kmh),
+    )
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``ingest`` for one drive."""
-    result = ingest_drive(paths, drive_id, config.ingest, plan=speed_plan(config))
-    meta = {
+    meta = read_drive_meta(paths, drive_id)
+    result = ingest_drive(paths, drive_id, config.ingest, plan=speed_plan(config), meta=meta)
+    table_meta = {
         "drive_id": drive_id,
-        "vehicle": result.meta.vehicle_id,
-        "date": result.meta.date.isoformat(),
+        "vehicle": meta.vehicle_id,
+        "date": meta.date.isoformat(),
     }
-    write_table(paths.table("signals", drive_id), result.signals, meta)
+    write_table(paths.table("signals", drive_id), result.signals, table_meta)
     survey = result.survey_range_m
-    profile_meta = dict(meta)
+    profile_meta = dict(table_meta)
     if survey is not None:
         profile_meta["survey_covers_from_m"] = f"{survey[0]:.6g}"
         profile_meta["survey_covers_to_m"] = f"{survey[1]:.6g}"
     write_table(paths.table("profile", drive_id), result.profile, profile_meta)
-    write_table(paths.quality("ingest", drive_id), result.quality, meta)
+    write_table(paths.quality("ingest", drive_id), result.quality, table_meta)
