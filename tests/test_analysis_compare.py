@@ -14,10 +14,10 @@ from pipeline.analysis.compare import (
     drive_metrics,
     load_spectra,
     load_statistics,
+    measured_static_loads,
 )
 from pipeline.analysis.rainflow import miner_damage, rainflow
 from pipeline.quality import measured_row, quality_frame
-from pipeline.stages.compare import measured_static_loads
 
 RATE_HZ = 200.0
 WHEELS = ("FL", "FR", "RL", "RR")

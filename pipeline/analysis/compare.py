@@ -441,3 +441,14 @@ def drive_metrics(
         out["rmse_N"] = round(float(chosen["rmse_N"].mean()), 3)
         out["correlation"] = round(float(chosen["correlation"].mean()), 6)
     return out
+
+
+def measured_static_loads(loads_quality: pd.DataFrame) -> dict[str, float]:
+    """Static load per wheel (N): the ``static load`` rows of the ``loads`` quality table."""
+    rows = loads_quality[loads_quality["check"] == "static load"]
+    out = {}
+    for wheel in schema.WHEELS:
+        value = rows.loc[rows["column"] == schema.load(wheel), "value"]
+        if len(value) and np.isfinite(value.iloc[0]):
+            out[wheel] = float(value.iloc[0])
+    return out

@@ -289,3 +289,33 @@ def peak_speed_trend(
         "n": int(fit.nobs),
         "falls": bool(p_falls < 0.05),
     }
+
+
+def regression_metrics(
+    table: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
+) -> dict:
+    """The per-drive statistics of one car as a small DVC-metrics dict (speed slopes, tests)."""
+    out: dict = {}
+    table = table[vehicle_mask(table, vehicle)]
+    coefficients = drive_regressions(table, model, tyre_model)
+    for response, group in coefficients.groupby("response", sort=True):
+        speed = group[group["term"] == "speed_mps"]
+        if len(speed):
+            row = speed.iloc[0]
+            out[f"{response}_per_speed_mps"] = {
+                "estimate": float(f"{row['estimate']:.6g}"),
+                "ci_low": float(f"{row['ci_low']:.6g}"),
+                "ci_high": float(f"{row['ci_high']:.6g}"),
+                "p_value": float(f"{row['p_value']:.6g}"),
+            }
+    trend = peak_speed_trend(table, model, tyre_model)
+    out["peak_falls_with_speed"] = {
+        "slope_N_per_mps": float(f"{trend['slope_N_per_mps']:.6g}"),
+        "p_value": float(f"{trend['p_value_falls']:.6g}"),
+    }
+    tests = speed_class_tests(table, model, tyre_model, quantities=("dlc",))
+    out["dlc_measured_vs_simulated_p_value"] = {
+        f"{row.nominal_speed_kmh:g}_kmh": float(f"{row.p_value:.6g}")
+        for row in tests.itertuples(index=False)
+    }
+    return out

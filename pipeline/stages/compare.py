@@ -20,9 +20,9 @@ from pipeline.analysis.compare import (
     chosen_vehicle,
     comparison_table,
     drive_metrics,
-    vehicle_mask,
+    measured_static_loads,
 )
-from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, speed_class_tests
+from pipeline.analysis.statistics import regression_metrics
 from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
@@ -43,47 +43,6 @@ def durability_settings(settings: ComparisonSettings, source: str) -> Durability
     return DurabilitySettings(
         settings.sn_slope, settings.sn_reference_range_N, settings.sn_reference_cycles
     )
-
-
-def measured_static_loads(loads_quality: pd.DataFrame) -> dict[str, float]:
-    """Static load per wheel (N): the ``static load`` rows of the ``loads`` quality table."""
-    rows = loads_quality[loads_quality["check"] == "static load"]
-    out = {}
-    for wheel in schema.WHEELS:
-        value = rows.loc[rows["column"] == schema.load(wheel), "value"]
-        if len(value) and np.isfinite(value.iloc[0]):
-            out[wheel] = float(value.iloc[0])
-    return out
-
-
-def regression_metrics(
-    table: pd.DataFrame, model: str, tyre_model: str, vehicle: str | None = None
-) -> dict:
-    """The per-drive statistics of one car as a small DVC-metrics dict (speed slopes, tests)."""
-    out: dict = {}
-    table = table[vehicle_mask(table, vehicle)]
-    coefficients = drive_regressions(table, model, tyre_model)
-    for response, group in coefficients.groupby("response", sort=True):
-        speed = group[group["term"] == "speed_mps"]
-        if len(speed):
-            row = speed.iloc[0]
-            out[f"{response}_per_speed_mps"] = {
-                "estimate": float(f"{row['estimate']:.6g}"),
-                "ci_low": float(f"{row['ci_low']:.6g}"),
-                "ci_high": float(f"{row['ci_high']:.6g}"),
-                "p_value": float(f"{row['p_value']:.6g}"),
-            }
-    trend = peak_speed_trend(table, model, tyre_model)
-    out["peak_falls_with_speed"] = {
-        "slope_N_per_mps": float(f"{trend['slope_N_per_mps']:.6g}"),
-        "p_value": float(f"{trend['p_value_falls']:.6g}"),
-    }
-    tests = speed_class_tests(table, model, tyre_model, quantities=("dlc",))
-    out["dlc_measured_vs_simulated_p_value"] = {
-        f"{row.nominal_speed_kmh:g}_kmh": float(f"{row.p_value:.6g}")
-        for row in tests.itertuples(index=False)
-    }
-    return out
 
 
 SMOOTHED_COLUMNS = [schema.TIME] + [schema.load(w) for w in schema.WHEELS]
