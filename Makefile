@@ -12,13 +12,13 @@ setup: .venv/bin/python
 	$(PIP) install -q -c requirements.lock -e .
 
 setup-test: .venv/bin/python
-	$(PIP) install -q -c requirements.lock -e '.[test]'
+	$(PIP) install -q -c requirements.lock -e '.[test,s3]'
 
 run: setup
 	$(PY) -m pipeline repro
 
 test: setup-test
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 --dist loadfile
 
 lint: setup-test
 	.venv/bin/ruff check pipeline tests
