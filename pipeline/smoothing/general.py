@@ -41,6 +41,9 @@ DEFAULT_TOLERANCE = 1e-11
 _MAX_CONDITION = 1e8
 #: Steady runs are filtered in blocks of this many samples (bounded temporaries).
 _BLOCK = 65536
+#: A transient ends once the next gain is within this of the steady gain (relative to its
+#: largest component), even if the covariance is not yet within ``tolerance`` of ``P``.
+GAIN_TOLERANCE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -285,6 +288,8 @@ class _Transients:
         )
         self.identity = np.eye(self.f.shape[0])
         self.p_ss, self.limit = p_ss, limit
+        k_ss = p_ss @ self.h / (self.h @ p_ss @ self.h + r)
+        self.k_ss, self.gain_limit = k_ss, GAIN_TOLERANCE * float(np.max(np.abs(k_ss)))
         self.prior = [initial_covariance, p_ss]
         self.children: list[dict[bool, int]] = [{}, {}]
         # per node reached: (posterior covariance, gain or None, next converged)
@@ -313,6 +318,17 @@ class _Transients:
             post = a @ p @ a.T + self.r * np.outer(gain, gain)
         following = f @ post @ f.T + self.q
         converged = bool(np.all(np.abs(following - self.p_ss) <= self.limit))
+        if not converged:
+            # A slow mode (the level at 1 kHz: |eig| ~ 0.9999 per sample) takes the covariance
+            # 1e5 samples and more to reach the fixed point to ``tolerance``, and the
+            # floating-point recursion may settle further than that from ``P`` (its rounding
+            # error grows as 1 / (1 - |eig|^2)): the whole record would take the plain loop.
+            # The means see the covariance only through the gain; a gain error dK changes
+            # the filtered mean by at most about dK |v| / (1 - |eig|^2)^(1/2) of the
+            # innovations v, below 1e-9 of the load range for GAIN_TOLERANCE (the filterpy
+            # test holds the full state to 1e-9 of the range; 1e-10 failed it on the rates).
+            next_gain = following @ self.h / (self.h @ following @ self.h + self.r)
+            converged = bool(np.all(np.abs(next_gain - self.k_ss) <= self.gain_limit))
         child = len(self.prior)
         self.prior.append(following)
         self.children.append({})
