@@ -43,7 +43,7 @@ _MAX_CONDITION = 1e8
 _BLOCK = 65536
 #: A transient ends once the next gain is within this of the steady gain (relative to its
 #: largest component), even if the covariance is not yet within ``tolerance`` of ``P``.
-GAIN_TOLERANCE = 3e-11
+GAIN_TOLERANCE = 1e-11
 
 
 @dataclass(frozen=True)
