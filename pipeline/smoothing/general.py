@@ -41,6 +41,8 @@ DEFAULT_TOLERANCE = 1e-11
 _MAX_CONDITION = 1e8
 #: Steady runs are filtered in blocks of this many samples (bounded temporaries).
 _BLOCK = 65536
+#: Powers of the steady RTS gain kept for the smoothed covariance's return to its fixed point.
+_POWERS = 256
 #: A transient ends once the next gain is within this of the steady gain (relative to its
 #: largest component), even if the covariance is not yet within ``tolerance`` of ``P``.
 GAIN_TOLERANCE = 1e-11
@@ -501,6 +503,11 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         ps_ss = 0.5 * (new + new.T)
     limit = tolerance * np.sqrt(np.outer(np.diag(ps_ss), np.diag(ps_ss)))
     backward_modes = _Modes(g_ss)
+    powers = np.empty((_POWERS, *g_ss.shape))  # G^1 .. G^_POWERS
+    powers[0] = g_ss
+    for t in range(1, _POWERS):
+        powers[t] = g_ss @ powers[t - 1]
+    powers_t = powers.transpose(0, 2, 1)
     i_gf = identity - g_ss @ f
     # start index of the steady run containing k
     run_start = np.arange(n)
@@ -527,10 +534,18 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
             diff = ps - ps_ss
             j = k
             var[a : k + 1] = h @ ps_ss @ h
+            # P[j|n] - Ps = G^t (P[k+1|n] - Ps) G'^t, t = k + 1 - j, in chunks of powers (a
+            # slow mode of G takes this thousands of samples to within ``limit``); the same
+            # stop as one step at a time: after the first difference within the limit
             while j >= a and np.any(np.abs(diff) > limit):
-                diff = g_ss @ diff @ g_ss.T
-                var[j] = h @ (ps_ss + diff) @ h
-                j -= 1
+                m = min(j - a + 1, powers.shape[0])
+                chunk = powers[:m] @ diff @ powers_t[:m]
+                inside = np.all(np.abs(chunk) <= limit, axis=(1, 2))
+                if inside.any():
+                    m = int(np.argmax(inside)) + 1
+                var[j - m + 1 : j + 1] = (chunk[:m] @ h @ h + h @ ps_ss @ h)[::-1]
+                diff = chunk[m - 1]
+                j -= m
             ps = ps_ss + diff
             k = a - 1
             continue
