@@ -103,9 +103,13 @@ def oscillator(
     The white-noise density is ``4 zeta omega^3 sd^2`` so that the stationary sd is ``sd_N``.
     """
     omega = 2.0 * np.pi * frequency_Hz
+    # Q is linear in the noise density: discretised with a unit density and scaled after,
+    # so that the matrix exponential's norm stays O(omega dt) (a density of 1e10 N^2/s^3
+    # and more made expm square dozens of times: 4 ms instead of 20 us per call in the fit)
     noise = np.zeros((2, 2))
-    noise[1, 1] = 4.0 * damping * omega**3 * sd_N**2
-    return van_loan(_oscillator(frequency_Hz, damping), noise, dt)
+    noise[1, 1] = 1.0
+    f, q = van_loan(_oscillator(frequency_Hz, damping), noise, dt)
+    return f, q * (4.0 * damping * omega**3 * sd_N**2)
 
 
 def resonant_model(parameters: ResonantParameters, sample_interval_s: float) -> LinearModel:
