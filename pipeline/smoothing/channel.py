@@ -384,6 +384,7 @@ def detect_spikes(
     index, size, score = [], [], []
     cache: dict = {}
     for _ in range(_MAX_SPIKE_PASSES):
+        out = None  # the previous pass's output (~130 bytes per sample) freed before the next
         out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
         residual, variance = out.leave_one_out(work)
         aux = np.abs(residual) / np.sqrt(variance)
@@ -401,6 +402,7 @@ def detect_spikes(
             score.append(float(aux[k]))
             work[k] = np.nan
     else:
+        out = None
         out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
     order = np.argsort(index)
     return (

@@ -11,6 +11,8 @@ factor of two or the loads were passed through unsmoothed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
@@ -92,7 +94,8 @@ def smooth_loads(
             load, interval, standstill, missing | frozen, channel, warm_start=warm
         )
         warm = resonant_parameters(result) or warm
-        results[wheel] = result
+        # the filter/smoother moments (~130 bytes per sample) are not kept for four wheels
+        results[wheel] = dataclasses.replace(result, output=None)
         frame[column] = result.smoothed_N
         frame[schema.load_sd(wheel)] = result.smoothed_sd_N
         rows += [
