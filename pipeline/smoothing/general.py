@@ -16,8 +16,10 @@ samples are missing. Every sample is one of:
 
 A missing sample is never approximated: its prediction and every covariance after it follow the
 exact recursion until convergence. The only approximation is taking a covariance within
-``tolerance`` (1e-11 relative) of the fixed point as the fixed point; the test compares the
-result with filterpy.
+``tolerance`` (1e-11 relative) of the fixed point, or one whose gain is within
+:data:`GAIN_TOLERANCE` of the steady gain, as the fixed point (the second ends the transients
+of slow modes, e.g. the level at 1 kHz, that would otherwise run over the whole record); the
+test compares the result with filterpy.
 
 The output carries, per sample, what spike detection and the never-worse check need: the
 smoothed load ``H x[k|n]`` and its variance, and the leave-one-out (interpolation) residual
