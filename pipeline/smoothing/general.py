@@ -16,8 +16,10 @@ samples are missing. Every sample is one of:
 
 A missing sample is never approximated: its prediction and every covariance after it follow the
 exact recursion until convergence. The only approximation is taking a covariance within
-``tolerance`` (1e-11 relative) of the fixed point as the fixed point; the test compares the
-result with filterpy.
+``tolerance`` (1e-11 relative) of the fixed point, or one whose gain is within
+:data:`GAIN_TOLERANCE` of the steady gain, as the fixed point (the second ends the transients
+of slow modes, e.g. the level at 1 kHz, that would otherwise run over the whole record); the
+test compares the result with filterpy.
 
 The output carries, per sample, what spike detection and the never-worse check need: the
 smoothed load ``H x[k|n]`` and its variance, and the leave-one-out (interpolation) residual
@@ -41,6 +43,11 @@ DEFAULT_TOLERANCE = 1e-11
 _MAX_CONDITION = 1e8
 #: Steady runs are filtered in blocks of this many samples (bounded temporaries).
 _BLOCK = 65536
+#: Powers of the steady RTS gain kept for the smoothed covariance's return to its fixed point.
+_POWERS = 256
+#: A transient ends once the next gain is within this of the steady gain (relative to its
+#: largest component), even if the covariance is not yet within ``tolerance`` of ``P``.
+GAIN_TOLERANCE = 1e-11
 
 
 @dataclass(frozen=True)
@@ -285,6 +292,8 @@ class _Transients:
         )
         self.identity = np.eye(self.f.shape[0])
         self.p_ss, self.limit = p_ss, limit
+        k_ss = p_ss @ self.h / (self.h @ p_ss @ self.h + r)
+        self.k_ss, self.gain_limit = k_ss, GAIN_TOLERANCE * float(np.max(np.abs(k_ss)))
         self.prior = [initial_covariance, p_ss]
         self.children: list[dict[bool, int]] = [{}, {}]
         # per node reached: (posterior covariance, gain or None, next converged)
@@ -313,6 +322,17 @@ class _Transients:
             post = a @ p @ a.T + self.r * np.outer(gain, gain)
         following = f @ post @ f.T + self.q
         converged = bool(np.all(np.abs(following - self.p_ss) <= self.limit))
+        if not converged:
+            # A slow mode (the level at 1 kHz: |eig| ~ 0.9999 per sample) takes the covariance
+            # 1e5 samples and more to reach the fixed point to ``tolerance``, and the
+            # floating-point recursion may settle further than that from ``P`` (its rounding
+            # error grows as 1 / (1 - |eig|^2)): the whole record would take the plain loop.
+            # The means see the covariance only through the gain; a gain error dK changes
+            # the filtered mean by at most about dK |v| / (1 - |eig|^2)^(1/2) of the
+            # innovations v, below 1e-9 of the load range for GAIN_TOLERANCE (the filterpy
+            # test holds the full state to 1e-9 of the range; 3e-11 failed it on the rates).
+            next_gain = following @ self.h / (self.h @ following @ self.h + self.r)
+            converged = bool(np.all(np.abs(next_gain - self.k_ss) <= self.gain_limit))
         child = len(self.prior)
         self.prior.append(following)
         self.children.append({})
@@ -485,6 +505,11 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         ps_ss = 0.5 * (new + new.T)
     limit = tolerance * np.sqrt(np.outer(np.diag(ps_ss), np.diag(ps_ss)))
     backward_modes = _Modes(g_ss)
+    powers = np.empty((_POWERS, *g_ss.shape))  # G^1 .. G^_POWERS
+    powers[0] = g_ss
+    for t in range(1, _POWERS):
+        powers[t] = g_ss @ powers[t - 1]
+    powers_t = powers.transpose(0, 2, 1)
     i_gf = identity - g_ss @ f
     # start index of the steady run containing k
     run_start = np.arange(n)
@@ -511,10 +536,18 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
             diff = ps - ps_ss
             j = k
             var[a : k + 1] = h @ ps_ss @ h
+            # P[j|n] - Ps = G^t (P[k+1|n] - Ps) G'^t, t = k + 1 - j, in chunks of powers (a
+            # slow mode of G takes this thousands of samples to within ``limit``); the same
+            # stop as one step at a time: after the first difference within the limit
             while j >= a and np.any(np.abs(diff) > limit):
-                diff = g_ss @ diff @ g_ss.T
-                var[j] = h @ (ps_ss + diff) @ h
-                j -= 1
+                m = min(j - a + 1, powers.shape[0])
+                chunk = powers[:m] @ diff @ powers_t[:m]
+                inside = np.all(np.abs(chunk) <= limit, axis=(1, 2))
+                if inside.any():
+                    m = int(np.argmax(inside)) + 1
+                var[j - m + 1 : j + 1] = (chunk[:m] @ h @ h + h @ ps_ss @ h)[::-1]
+                diff = chunk[m - 1]
+                j -= m
             ps = ps_ss + diff
             k = a - 1
             continue
