@@ -173,7 +173,8 @@ def overview_figure(
             lw=1.0,
             label=f"{wheel} mean, 1-99 % band",
         )
-    top = float(np.nanmax(binned[[f"{w}_p99_N" for w in schema.WHEELS]].to_numpy())) * 1e-3
+    p99 = binned[[f"{w}_p99_N" for w in schema.WHEELS]].to_numpy(dtype=float)
+    top = float(p99[np.isfinite(p99)].max()) * 1e-3 if np.isfinite(p99).any() else np.nan
     axes[0].set_ylim(min(0.0, axes[0].get_ylim()[0]), top * 1.35 if np.isfinite(top) else 1)
     axes[0].set_ylabel("wheel load [kN]")
     axes[0].legend(loc="upper left", fontsize=7, ncol=5)
