@@ -731,13 +731,7 @@ def identify(
         )
     for name in DYNAMIC_NAMES:
         if name not in estimates:
-            estimates[name] = Estimate(
-                value=get_value(vehicle, name),
-                sd=None,
-                identifiable=False,
-                nominal=get_value(vehicle, name),
-                reason=reasons.get(name, "fixed"),
-            )
+            estimates[name] = _file_value(vehicle, name, reasons.get(name, "fixed"))
     estimates.update(_static_estimates(vehicle, identified, static, space, cov))
     _add_file_values(estimates, vehicle)
 
@@ -760,16 +754,7 @@ def identify(
 
 def _statics_only(data, vehicle, static, reference, train, held, settings, reason):
     """Too little driving to fit: every dynamic parameter not identifiable, at its file value."""
-    estimates = {
-        name: Estimate(
-            value=get_value(vehicle, name),
-            sd=None,
-            identifiable=False,
-            nominal=get_value(vehicle, name),
-            reason=reason,
-        )
-        for name in DYNAMIC_NAMES
-    }
+    estimates = {name: _file_value(vehicle, name, reason) for name in DYNAMIC_NAMES}
     space = ParameterSpace(
         reference, StaticAxleLoads(static.front_axle_N, static.rear_axle_N), (), {}
     )
@@ -814,13 +799,13 @@ def _add_file_values(estimates: dict[str, Estimate], vehicle: VehicleParameters)
     names = [*BODY_KEYS, *(f"axles.{axle}.{key}" for axle in AXLES for key in AXLE_KEYS)]
     for name in names:
         if name not in estimates:
-            estimates[name] = Estimate(
-                value=get_value(vehicle, name),
-                sd=None,
-                identifiable=False,
-                nominal=get_value(vehicle, name),
-                reason="not carried by wheel loads (geometry)",
-            )
+            estimates[name] = _file_value(vehicle, name, "not carried by wheel loads (geometry)")
+
+
+def _file_value(vehicle: VehicleParameters, name: str, reason: str) -> Estimate:
+    """Parameter ``name`` kept at its vehicle-file value: not identifiable, for ``reason``."""
+    value = get_value(vehicle, name)
+    return Estimate(value=value, sd=None, identifiable=False, nominal=value, reason=reason)
 
 
 def _static_estimates(vehicle, identified, static: StaticLoads, space, cov) -> dict:
