@@ -267,6 +267,7 @@ stages:
       - pipeline/road_estimate/estimate.py
       - pipeline/road_estimate/model.py
       - pipeline/road_estimate/reference.py
+      - pipeline/road_estimate/uncertainty.py
       - pipeline/schema.py
       - pipeline/segmentation/__init__.py
       - pipeline/segmentation/distance_map.py
@@ -283,6 +284,7 @@ stages:
     params:
       - drives
       - road_estimate
+      - identification.load_gain_sd
     outs:
       - processed/road_estimate:
           persist: true

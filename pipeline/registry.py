@@ -150,7 +150,7 @@ STAGES: tuple[Stage, ...] = (
             Out("processed/road_estimate_intervals"),
             Out(_QUALITY + "road_estimate"),
         ),
-        params=("drives", "road_estimate"),
+        params=("drives", "road_estimate", "identification.load_gain_sd"),
     ),
     Stage(
         "roughness",

@@ -20,6 +20,7 @@ import scipy.linalg
 import scipy.signal
 
 from pipeline.config import RoadEstimateSettings
+from pipeline.identification.settings import IdentificationSettings
 from pipeline.io.vehicle import read_vehicle_file
 from pipeline.road.iri import iri
 from pipeline.road.psd import ISO8608_GD_N0_M3, iso8608_class
@@ -50,6 +51,10 @@ ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
 GRID = 0.05
 AR = 0.8
+#: The loads' gain nuisance the stage propagates (identification.load_gain_sd).
+LOAD_GAIN_SD = IdentificationSettings().load_gain_sd
+#: Mean 95 % interval half-width (relative) above which the intervals would be useless.
+MAX_MEAN_HALF_WIDTH = 0.05
 
 
 def _model(speed=22.0, gd=64e-6, r=400.0, vehicle=NOMINAL):
@@ -243,7 +248,14 @@ def _synth_case(road_class, seed, speeds, noise_sd=20.0, gain_sd=0.005, truth_ra
     sections = _fixed_sections(truth.distance_m, 2000.0)
     settings = RoadEstimateSettings()
     estimate = estimate_road(
-        truth.time_s, truth.distance_m, truth.speed_mps, loads, sections, truth.vehicle, settings
+        truth.time_s,
+        truth.distance_m,
+        truth.speed_mps,
+        loads,
+        sections,
+        truth.vehicle,
+        settings,
+        load_gain_sd=LOAD_GAIN_SD,
     )
     tables = section_roughness(
         estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
@@ -265,6 +277,11 @@ def _summary(by_section, by_interval):
     return err_s, err_i, cover
 
 
+def _half_width(frame):
+    """Relative 95 % interval half-width per row."""
+    return (frame["iri_high_m_per_km"] - frame["iri_low_m_per_km"]) / (2 * frame["iri_m_per_km"])
+
+
 @pytest.mark.parametrize(
     ("road_class", "seed", "speeds"), [("B", 11, (60.0, 100.0)), ("D", 12, (40.0, 80.0))]
 )
@@ -274,6 +291,22 @@ def test_synthetic_drives_iri_class_intervals_and_coherence(road_class, seed, sp
     assert err_s.max() < 0.10, (road_class, err_s.max())
     assert err_i.max() < 0.15, (road_class, err_i.max())
     assert cover.mean() >= 0.9
+    # the gain nuisance is in the intervals, and they stay useful
+    assert (by_section["iri_parameter_relative_sd"] > 0.3 * LOAD_GAIN_SD).all()
+    assert _half_width(by_section).mean() < MAX_MEAN_HALF_WIDTH
+    # the in-band sd states the error of the band-limited estimate against the band-limited
+    # truth (the smoother's per-point sd is mostly long waves the band removes)
+    ratios = []
+    for fit in estimate.fits:
+        mine = estimate.section_id == fit.section_id
+        for track in ("left", "right"):
+            error = estimate.height_m[track][mine] - limited[track][mine]
+            stated = estimate.height_band_sd_m[track][mine]
+            ok = np.isfinite(error) & np.isfinite(stated)
+            ratios.append(np.sqrt(np.mean(error[ok] ** 2)) / np.mean(stated[ok]))
+            assert np.mean(stated[ok]) < np.nanmean(estimate.height_sd_m[track][mine])
+    print(f"\n{road_class}: in-band error rms / stated in-band sd {np.round(ratios, 2)}")
+    assert 0.5 < min(ratios) and max(ratios) < 2.0, ratios
     assert (by_section["iso8608_class"] == road_class).mean() >= 0.9
     coherence = _coherence(estimate, limited, estimate.fits, 60 / 3.6 - 0.5)
     assert coherence and min(coherence) > 0.9
@@ -460,7 +493,9 @@ def _independent_case(speeds, seed, dynamics):
     )
     sections = _fixed_sections(x, 2000.0)
     settings = RoadEstimateSettings()
-    estimate = estimate_road(time, x, speed, loads, sections, vehicle, settings)
+    estimate = estimate_road(
+        time, x, speed, loads, sections, vehicle, settings, load_gain_sd=LOAD_GAIN_SD
+    )
     tables = section_roughness(
         estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
     )
@@ -476,6 +511,16 @@ def test_independent_full_car_generator(speeds, seed):
     assert err_s.max() < 0.10, err_s.max()
     assert err_i.max() < 0.15, err_i.max()
     assert cover.mean() >= 0.9, by_section
+    cover_i = (by_interval["iri_low_m_per_km"] <= by_interval["true_iri"]) & (
+        by_interval["true_iri"] <= by_interval["iri_high_m_per_km"]
+    )
+    print(
+        f"\nindependent full car {speeds}: coverage {cover.mean():.3f} (100 m "
+        f"{cover_i.mean():.3f}), mean half-width {_half_width(by_section).mean():.4f} "
+        f"(100 m {_half_width(by_interval).mean():.4f})"
+    )
+    assert cover_i.mean() >= 0.9
+    assert _half_width(by_section).mean() < MAX_MEAN_HALF_WIDTH
     # the class of the test road's own level (waviness 2.5, fitted inside the band)
     assert (by_section["iso8608_class"] == iso8608_class(gd)).mean() >= 0.9
     coherence = _coherence(estimate, limited, estimate.fits, 60 / 3.6 - 0.5)
@@ -539,3 +584,85 @@ def test_axle_allowance_recovers_independent_wheel_errors_and_keeps_the_floor():
     assert np.all(sd_s == 0.004)
     sd_s, _ = axle_allowance(np.full((3, 2), np.nan), np.full((3, 2), np.nan), np.arange(3))
     assert np.all(sd_s == 0.0)
+
+
+# ------------------------------------------- the car's and the gains' uncertainty in the IRI
+def test_car_transfer_is_the_augmented_models_transfer():
+    from pipeline.road_estimate.uncertainty import car_transfer
+
+    f = np.array([0.3, 1.2, 3.0, 11.0, 40.0])
+    expected = transfer_matrix(_model(), f)
+    assert np.allclose(car_transfer(NOMINAL, f), expected, rtol=1e-9, atol=1e-6)
+
+
+def test_identification_covariance_read_and_unfitted_parameters_left_out(tmp_path):
+    import json
+
+    from pipeline.road_estimate.uncertainty import ParameterCovariance, shifted_vehicle
+
+    names = [
+        "axles.front.tyre_stiffness_N_per_m",
+        "axles.rear.unsprung_mass_kg",
+        "roll_inertia_kg_m2",
+    ]
+    vehicle = {
+        "axles": {
+            "front": {"tyre_stiffness_N_per_m": {"sd": 1500.0}},
+            "rear": {"unsprung_mass_kg": {"sd": None}},
+        },
+        "roll_inertia_kg_m2": {"sd": 3.0},
+    }
+    matrix = [[1.0, 0.2, 0.5], [0.2, 1.0, 0.1], [0.5, 0.1, 1.0]]
+    path = tmp_path / "d.json"
+    path.write_text(
+        json.dumps({"correlation": {"names": names, "matrix": matrix}, "vehicle": vehicle})
+    )
+    cov = ParameterCovariance.from_identification(path)
+    assert cov.names == (names[0], names[2])
+    assert np.allclose(cov.sd, [1500.0, 3.0])
+    assert np.allclose(cov.correlation, [[1.0, 0.5], [0.5, 1.0]])
+    moved = shifted_vehicle(NOMINAL, names[0], 1500.0)
+    assert moved.front.tyre_stiffness_N_per_m == NOMINAL.front.tyre_stiffness_N_per_m + 1500.0
+    assert moved.rear == NOMINAL.rear
+    path.write_text(json.dumps({"correlation": {"names": [], "matrix": []}}))
+    assert ParameterCovariance.from_identification(path) is None
+
+
+def test_propagated_iri_sd_matches_re_estimates_with_the_car_and_a_gain_moved():
+    # the linearised, frequency-domain propagation against the estimator itself run again
+    # with the parameter moved by +-1 sd, and with one wheel's dynamic load 1 % larger, on a
+    # drive from the independent generator (one 2000 m section at 100 km/h)
+    from pipeline.road_estimate.uncertainty import ParameterCovariance, shifted_vehicle
+
+    vehicle, time, x, speed, loads, _road_x, _heights, _gd = _independent_drive((100.0,), 31)
+    sections = _fixed_sections(x, 2000.0)
+    settings = replace(RoadEstimateSettings(), posterior_samples=2)
+
+    def track_iri(load_N, car, covariance=None, gain_sd=0.0):
+        estimate = estimate_road(
+            time, x, speed, load_N, sections, car, settings, None, covariance, gain_sd
+        )
+        table, _ = section_roughness(estimate, sections, 100.0)
+        return table.set_index("track")["iri_m_per_km"], estimate.fits[0]
+
+    base, _ = track_iri(loads, vehicle)
+    name = "axles.front.unsprung_mass_kg"
+    sd = 0.05 * vehicle.front.unsprung_mass_kg
+    _, fit = track_iri(loads, vehicle, ParameterCovariance((name,), np.array([sd]), np.eye(1)))
+    up, _ = track_iri(loads, shifted_vehicle(vehicle, name, sd))
+    down, _ = track_iri(loads, shifted_vehicle(vehicle, name, -sd))
+    for track in ("left", "right"):
+        actual = abs(0.5 * (up[track] - down[track]) / base[track])
+        predicted = fit.parameter_relative_sd[track]
+        assert actual > 0.002
+        assert abs(predicted / actual - 1) < 0.15, (track, predicted, actual)
+    # one wheel's gain: FL's dynamic load 1 % larger moves the left track only
+    _, fit = track_iri(loads, vehicle, None, 0.01)
+    gained = loads.copy()
+    mean = gained[:, 0].mean()
+    gained[:, 0] = mean + 1.01 * (gained[:, 0] - mean)
+    moved, _ = track_iri(gained, vehicle)
+    left_fl = moved["left"] / base["left"] - 1
+    assert abs(moved["right"] / base["right"] - 1) < 0.2 * left_fl
+    # the left track's sd holds FL's and RL's shares in quadrature: FL's is at least half of it
+    assert 0.5 * fit.parameter_relative_sd["left"] < left_fl < fit.parameter_relative_sd["left"]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_road_estimate import _coherence, _summary, _synth_case
+from test_road_estimate import MAX_MEAN_HALF_WIDTH, _coherence, _half_width, _summary, _synth_case
 
 from pipeline.config import load_config
 from pipeline.fleet.executor import run_stage
@@ -32,8 +32,10 @@ def test_twenty_synthetic_drives_meet_the_goals():
     sections, intervals, coherence = [], [], []
     for k in range(20):
         road_class = "ABCD"[k % 4]
+        # the truth synthesised at 400 Hz (as the fast tests), not 1 kHz: about 7 s less per
+        # drive; the loads are read at the 200 Hz gauge rate either way
         estimate, by_section, by_interval, limited = _synth_case(
-            road_class, 1000 + k, (40.0, 60.0, 80.0, 100.0), truth_rate_hz=1000.0
+            road_class, 1000 + k, (40.0, 60.0, 80.0, 100.0)
         )
         sections.append(by_section.assign(drive=k, road_class=road_class))
         intervals.append(by_interval.assign(drive=k))
@@ -53,8 +55,10 @@ def test_twenty_synthetic_drives_meet_the_goals():
         f"p95 {err_i.quantile(0.95):.4f}; coverage {cover.mean():.3f} (100 m "
         f"{cover_i.mean():.3f}); allowance sd mean {allowance.mean():.4f} max "
         f"{allowance.max():.4f}; class {classes:.3f}; "
-        f"coherence min {min(coherence):.4f}"
+        f"coherence min {min(coherence):.4f}; mean half-width {_half_width(by_section).mean():.4f}"
+        f" (100 m {_half_width(by_interval).mean():.4f})"
     )
+    assert _half_width(by_section).mean() < MAX_MEAN_HALF_WIDTH
     assert err_s.max() < 0.10
     assert err_i.max() < 0.15
     assert cover.mean() >= 0.9

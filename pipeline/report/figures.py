@@ -631,15 +631,20 @@ def dlc_speed_figure(rows: pd.DataFrame) -> Figure:
 
 # the road estimated from the wheel loads (pipeline.report.road) -------------------------------
 def road_estimate_profile_figure(rows: pd.DataFrame, reference: dict[str, str] | None) -> Figure:
-    """The estimated profile of each track over a stretch with its 95 % band (the smoother's
-    sd), and the drive's own profile in the same band (``reference``: track -> column)."""
+    """The estimated profile of each track over a stretch with its 95 % band (the sd of the
+    estimate's error inside the recoverable band, ``<track>_height_band_sd_m``; the smoother's
+    per-point sd is mostly long waves outside the band), and the drive's own profile in the
+    same band (``reference``: track -> column)."""
     figure, axes = new_figure(10, 5, rows=2)
     x = rows[schema.DISTANCE].to_numpy()
     for ax, track in zip(axes, schema.TRACKS, strict=True):
         h = rows[schema.height(track)].to_numpy() * 1e3
-        sd = rows[f"{track}_height_sd_m"].to_numpy() * 1e3
+        column = f"{track}_height_band_sd_m"
+        sd = rows[column if column in rows else f"{track}_height_sd_m"].to_numpy() * 1e3
         ax.fill_between(x, h - 1.96 * sd, h + 1.96 * sd, color=TRACK_COLOURS[track], alpha=0.2)
-        ax.plot(x, h, lw=1.0, color=TRACK_COLOURS[track], label=f"{track}, estimated (95 %)")
+        ax.plot(
+            x, h, lw=1.0, color=TRACK_COLOURS[track], label=f"{track}, estimated (95 % in band)"
+        )
         if reference is not None:
             ax.plot(x, rows[reference[track]].to_numpy() * 1e3, lw=0.8, color="k", label="profile")
         ax.set_ylabel("height [mm]")

@@ -166,9 +166,10 @@ def add_road_estimate(
             else "This is an estimate: the drive has no measured road to check it against. "
         )
         + "The 95 % interval combines the posterior's spread with an allowance for what it "
-        "cannot see (vehicle parameters, gauge gains, lift-off): each track's road is "
-        "estimated by its front and by its rear wheel on their own, and their disagreement "
-        "sets the allowance (what the axles share taken as large as one wheel's own error)."
+        "cannot see: the identified car's parameter covariance and each wheel's load gain "
+        "sd (identification.load_gain_sd), propagated to the IRI, and the disagreement of "
+        "each track's front and rear wheel estimated on their own (what the axles share "
+        "taken as large as one wheel's own error)."
     )
     if detail_section is None or detail_section not in set(table[schema.SECTION_ID]):
         detail_section = int(table[schema.SECTION_ID].iloc[0])

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 import scipy.fft
-import scipy.interpolate
+import scipy.ndimage
 import scipy.optimize
 import scipy.signal
 
@@ -56,6 +56,7 @@ from pipeline.road_estimate.model import (
     ROAD,
     AugmentedModel,
     RoadPrior,
+    WhittleEigen,
     augmented_model,
     filter_smooth,
     grouped_spectra,
@@ -64,7 +65,12 @@ from pipeline.road_estimate.model import (
     road_psd,
     steady_gains,
     transfer_matrix,
-    whittle_log_likelihood,
+)
+from pipeline.road_estimate.uncertainty import (
+    ParameterCovariance,
+    golden_car_weight,
+    iri_sensitivities,
+    relative_sd,
 )
 from pipeline.schema import SECTION_ID, TRACKS
 from pipeline.vehicle.parameters import VehicleParameters
@@ -104,6 +110,9 @@ class SectionFit:
     band: Band
     model: AugmentedModel
     n_samples: int
+    #: Relative sd of each track's IRI (left, right, mean) from the car's parameters and the
+    #: loads' gains (:mod:`pipeline.road_estimate.uncertainty`); 0 where neither is given.
+    parameter_relative_sd: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -131,7 +140,17 @@ class RoadEstimate:
         The front and the rear wheel's own estimate of the track (rows 0, 1), band-limited
         the same way (NaN where that wheel did not reach), m: two estimates of one road whose
         errors differ (each wheel's gauge, each axle's parameters), see
-        :func:`axle_systematic_relative_sd`.
+        :func:`axle_allowance`.
+    height_band_sd_m : dict track -> ndarray, shape (p,)
+        The sd of the estimate's error in the recoverable band, per section, m (the
+        smoother's per-point sd ``height_sd_m`` is dominated by the long waves outside the
+        band, which the band limit removes): the spread of the band-limited posterior draws
+        about the band-limited estimate, pooled over the section's points, and, as the IRI's
+        allowance (:func:`axle_allowance`), what the posterior cannot see from the
+        disagreement ``d`` of the front and the rear wheel's own band-limited estimates:
+        ``u^2 / 2 + u^2`` with ``u^2 = mean(d^2) / 2``. The posterior part alone is 5-25 times
+        smaller than the real in-band error on the synthetic and the independent drives of
+        tests/test_road_estimate.py; with the axle part the two agree within a factor 2.
     """
 
     distance_m: np.ndarray
@@ -143,6 +162,7 @@ class RoadEstimate:
     lift_off_samples: int
     slow_samples: int
     axle_height_m: dict[str, np.ndarray] = field(default_factory=dict)
+    height_band_sd_m: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def recoverable_band(
@@ -245,14 +265,12 @@ def fit_hyperparameters(
     variance; smoothed loads have little high-frequency noise left, and a filter that trusts
     them exactly is ill-conditioned).
     """
-    model_spectra, periodogram = grouped_spectra(transfer, unit_prior_psd, spectrum, WHITTLE_GROUP)
+    likelihood = WhittleEigen(*grouped_spectra(transfer, unit_prior_psd, spectrum, WHITTLE_GROUP))
     top = spectrum[-max(spectrum.shape[0] // 20, 2) :]
     r0 = max(float(np.mean(np.abs(top) ** 2)) / n, 1e-6)
 
     def cost(theta: np.ndarray) -> float:
-        value = whittle_log_likelihood(
-            model_spectra,
-            periodogram,
+        value = likelihood(
             float(np.exp(theta[0])),
             (noise_floor_N2 + float(np.exp(theta[1]))) / sample_rate_hz,
             n,
@@ -275,15 +293,54 @@ def _fast_length_below(n: int) -> int:
     return n
 
 
-def _grid_values(x: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Cubic-spline interpolation of ``values`` (n, ...) at increasing ``x`` onto ``grid``.
+def _spline_at(values: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Interpolating cubic B-spline through equally spaced samples, at fractional indices.
 
-    NaN outside ``[x[0], x[-1]]``. Cubic, not linear: linear interpolation of samples spaced
-    ``d`` apart attenuates a wave of length ``lambda`` by ``sinc^2(d / lambda)`` (10 % at 0.6 m
-    from 0.14 m spacing, i.e. at 100 km/h and 200 Hz).
+    Parameters
+    ----------
+    values : ndarray, shape (n, ...)
+        Samples at indices 0 .. n-1 (equal steps in time: the load samples).
+    position : ndarray, shape (p,)
+        Fractional sample index of each output point; NaN, or outside ``[0, n - 1]``: NaN out.
+
+    Returns
+    -------
+    ndarray, shape (p, ...)
+
+    Notes
+    -----
+    Cubic, not linear: linear interpolation of samples spaced ``d`` apart attenuates a wave of
+    length ``lambda`` by ``sinc^2(d / lambda)`` (10 % at 0.6 m from 0.14 m spacing, i.e. at
+    100 km/h and 200 Hz); the interpolating cubic spline passes 99 % there. On equal steps its
+    coefficients come from one recursive prefilter (:func:`scipy.ndimage.spline_filter1d`,
+    mirror ends) and each point from four of them, a local sum: no banded solve per column as
+    :class:`scipy.interpolate.CubicSpline` on the distances makes (which cost most of the
+    stage's time). Distance along the samples is smooth (the speed changes slowly), so placing
+    the grid on the sample index by linear interpolation of the distances moves a point by at
+    most ``a dt^2 / 8`` (micrometres).
     """
-    spline = scipy.interpolate.CubicSpline(x, values, axis=0, extrapolate=False)
-    return spline(grid)
+    n = values.shape[0]
+    coefficients = scipy.ndimage.spline_filter1d(values, order=3, axis=0, mode="mirror")
+    # mirror-padded: index k of the samples is row k + 1
+    padded = np.concatenate(
+        [coefficients[1:2], coefficients, coefficients[n - 2 : n - 1], coefficients[n - 3 : n - 2]]
+    )
+    u = np.asarray(position, dtype=float)
+    ok = np.isfinite(u) & (u >= 0.0) & (u <= n - 1)
+    out = np.full((u.size, *values.shape[1:]), np.nan)
+    base = np.floor(u[ok]).astype(np.int64)
+    t = (u[ok] - base).reshape(-1, *([1] * (values.ndim - 1)))
+    weights = (
+        (1.0 - t) ** 3 / 6.0,
+        (3.0 * t**3 - 6.0 * t**2 + 4.0) / 6.0,
+        (-3.0 * t**3 + 3.0 * t**2 + 3.0 * t + 1.0) / 6.0,
+        t**3 / 6.0,
+    )
+    acc = weights[0] * padded[base]
+    for k in range(1, 4):
+        acc += weights[k] * padded[base + k]
+    out[ok] = acc
+    return out
 
 
 def _fuse(front: np.ndarray, rear: np.ndarray, var_front: float, var_rear: float):
@@ -298,6 +355,56 @@ def _fuse(front: np.ndarray, rear: np.ndarray, var_front: float, var_rear: float
     return out, var
 
 
+def _parameter_relative_sd(
+    vehicle: VehicleParameters,
+    frequency_hz: np.ndarray,
+    spectrum: np.ndarray,
+    unit: AugmentedModel,
+    gd_n0_m3: float,
+    noise_psd: float,
+    speed_mps: float,
+    band: Band,
+    contact_m: float,
+    road_var: np.ndarray,
+    parameters: ParameterCovariance | None,
+    load_gain_sd: float,
+) -> dict[str, float]:
+    """Relative sd of each track's IRI (and their mean) from the car and the gains.
+
+    The loads' periodogram and the prior are averaged over the Whittle likelihood's groups of
+    bins; the sensitivities (:func:`pipeline.road_estimate.uncertainty.iri_sensitivities`) of a
+    track's fused estimate are its wheels' with the fusion weights.
+    """
+    if parameters is None and not load_gain_sd > 0:
+        return {track: 0.0 for track in (*TRACKS, MEAN_TRACK)}
+    inner = slice(1, spectrum.shape[0] - 1)
+    f, z = frequency_hz[inner], spectrum[inner]
+    ng = f.size // WHITTLE_GROUP
+    cut = ng * WHITTLE_GROUP
+    centre = f[:cut].reshape(ng, WHITTLE_GROUP).mean(axis=1)
+    periodogram = (
+        (z[:cut, :, None] * np.conj(z[:cut, None, :])).reshape(ng, WHITTLE_GROUP, 4, 4).mean(axis=1)
+    )
+    n = centre / speed_mps
+    weight = golden_car_weight(n) * band_response(n, band, contact_m) ** 2
+    sensitivity, correlation = iri_sensitivities(
+        vehicle,
+        centre,
+        gd_n0_m3 * road_psd(unit, centre),
+        noise_psd,
+        periodogram,
+        weight,
+        parameters,
+        load_gain_sd,
+    )
+    track_rows = {}
+    for track, (front, rear) in TRACK_WHEELS.items():
+        wf, wr = 1.0 / road_var[front], 1.0 / road_var[rear]
+        track_rows[track] = (wf * sensitivity[front] + wr * sensitivity[rear]) / (wf + wr)
+    track_rows[MEAN_TRACK] = 0.5 * (track_rows["left"] + track_rows["right"])
+    return {track: relative_sd(row, correlation) for track, row in track_rows.items()}
+
+
 def estimate_road(
     time_s: np.ndarray,
     distance_m: np.ndarray,
@@ -307,6 +414,8 @@ def estimate_road(
     vehicle: VehicleParameters,
     settings: RoadEstimateSettings,
     load_sd_N: np.ndarray | None = None,
+    parameters: ParameterCovariance | None = None,
+    load_gain_sd: float = 0.0,
 ) -> RoadEstimate:
     """Estimate both tracks' profile from the wheel loads (module docstring).
 
@@ -324,6 +433,11 @@ def estimate_road(
     load_sd_N : ndarray, shape (n, 4), optional
         Stated sd of the loads (the smoother's); their mean variance over a block is the
         floor of the load noise variance (default 1 N^2).
+    parameters : ParameterCovariance, optional
+        The identified car's parameter sd and correlation, propagated to each section's IRI
+        (:func:`pipeline.road_estimate.uncertainty.iri_sensitivities`).
+    load_gain_sd : float
+        Relative sd of each wheel's dynamic load gain, propagated the same way.
 
     Returns
     -------
@@ -360,6 +474,7 @@ def estimate_road(
     sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     draws = {tr: np.full((settings.posterior_samples, grid.size), np.nan) for tr in TRACKS}
     axle = {tr: np.full((2, grid.size), np.nan) for tr in TRACKS}
+    band_sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     section_of = np.full(grid.size, -1, dtype=np.int64)
     fits: list[SectionFit] = []
     rng = np.random.default_rng(settings.seed)
@@ -398,10 +513,11 @@ def estimate_road(
         # ML on the transform of the block itself (no zero padding): its own fast length
         n_ml = _fast_length_below(n)
         f_ml = np.fft.rfftfreq(n_ml, dt)
+        spectrum_ml = scipy.fft.rfft(z[:n_ml], axis=0)
         gd, r = fit_hyperparameters(
             transfer_matrix(unit, f_ml),
             road_psd(unit, f_ml),
-            scipy.fft.rfft(z[:n_ml], axis=0),
+            spectrum_ml,
             n_ml,
             1.0 / dt,
             noise_floor,
@@ -420,6 +536,20 @@ def estimate_road(
         _, xs = filter_smooth(model, gains, z)
         road = xs[:, ROAD]  # (nb, 4)
         road_var = np.diag(gains.smoothed_covariance)[ROAD]
+        parameter_sd = _parameter_relative_sd(
+            vehicle,
+            f_ml,
+            spectrum_ml,
+            unit,
+            gd,
+            r * dt,
+            speed,
+            band,
+            contact,
+            road_var,
+            parameters,
+            load_gain_sd,
+        )
         errors = posterior_error_draws(
             transfer, gd * unit_psd, r * dt, n, 1.0 / dt, rng, settings.posterior_samples
         )
@@ -435,8 +565,15 @@ def estimate_road(
         mine_local = mine[lo_g:hi_g]
         # one spline through the estimate and its draws; the rear wheel was at x - wheelbase
         values = np.concatenate([road[:, :, None], samples], axis=2)[moving][keep]
-        spline = scipy.interpolate.CubicSpline(xm, values, axis=0, extrapolate=False)
-        at_front, at_rear = spline(g), spline(g + wheelbase)
+        index = np.arange(xm.size, dtype=float)
+        at_front = np.full((g.size, *values.shape[1:]), np.nan)
+        at_rear = np.full_like(at_front, np.nan)
+        at_front[:, :2] = _spline_at(
+            values[:, :2], np.interp(g, xm, index, left=np.nan, right=np.nan)
+        )
+        at_rear[:, 2:] = _spline_at(
+            values[:, 2:], np.interp(g + wheelbase, xm, index, left=np.nan, right=np.nan)
+        )
         for track, (front, rear) in TRACK_WHEELS.items():
             both, var = _fuse(at_front[:, front], at_rear[:, rear], road_var[front], road_var[rear])
             ok = np.isfinite(both).all(axis=1)
@@ -460,12 +597,26 @@ def estimate_road(
             height[track][out_idx] = limited[0, mine_local[span]]
             sd[track][out_idx] = np.sqrt(var[span][mine_local[span]])
             draws[track][:, out_idx] = limited[1:-2, mine_local[span]]
+            in_band = limited[1:-2, mine_local[span]] - limited[0, mine_local[span]]
+            axles_d = limited[-2, mine_local[span]] - limited[-1, mine_local[span]]
+            axles_d = axles_d[np.isfinite(axles_d)]
+            beyond = 0.75 * float(np.mean(axles_d**2)) if axles_d.size else 0.0
+            band_sd[track][out_idx] = float(np.sqrt(np.mean(in_band**2) + beyond))
             axle[track][:, out_idx] = limited[-2:, mine_local[span]]
         section_of[mine] = int(row.section_id)
         fits.append(
-            SectionFit(int(row.section_id), speed, gd, float(np.sqrt(r)), band, model, z.shape[0])
+            SectionFit(
+                int(row.section_id),
+                speed,
+                gd,
+                float(np.sqrt(r)),
+                band,
+                model,
+                z.shape[0],
+                parameter_sd,
+            )
         )
-    return RoadEstimate(grid, section_of, height, sd, draws, fits, lift_off, slow, axle)
+    return RoadEstimate(grid, section_of, height, sd, draws, fits, lift_off, slow, axle, band_sd)
 
 
 # ---------------------------------------------------------------------------------- roughness
@@ -684,8 +835,10 @@ def section_roughness(
         gds["mean"] = tuple(0.5 * (gds["left"][i] + gds["right"][i]) for i in range(3))
         for track in (*TRACKS, MEAN_TRACK):
             gd, waviness, draw_gd = gds[track]
+            parameter_sd = float(fit.parameter_relative_sd.get(track, 0.0))
+            total_sd = float(np.hypot(sd_section[j], parameter_sd))
             low, high, q_low, q_high = _interval(
-                float(value[track][j]), draws_iri[track][:, j], float(sd_section[j])
+                float(value[track][j]), draws_iri[track][:, j], total_sd
             )
             low_g, high_g = np.nanquantile(draw_gd, [0.025, 0.975])
             rows.append(
@@ -701,7 +854,9 @@ def section_roughness(
                     "iri_posterior_high_m_per_km": q_high,
                     "iri_front_m_per_km": float(axles[track][0][0][j]),
                     "iri_rear_m_per_km": float(axles[track][1][0][j]),
-                    "iri_systematic_relative_sd": float(sd_section[j]),
+                    "iri_systematic_relative_sd": total_sd,
+                    "iri_axle_relative_sd": float(sd_section[j]),
+                    "iri_parameter_relative_sd": parameter_sd,
                     "gd_n0_m3": float(gd),
                     "gd_n0_low_m3": float(low_g),
                     "gd_n0_high_m3": float(high_g),
@@ -717,9 +872,12 @@ def section_roughness(
                 }
             )
     for i in range(i_starts.size):
+        parameter_sds = fits[i_section[i]].parameter_relative_sd
         for track in (*TRACKS, MEAN_TRACK):
+            parameter_sd = float(parameter_sds.get(track, 0.0))
+            total_sd = float(np.hypot(sd_interval[i], parameter_sd))
             low, high, q_low, q_high = _interval(
-                float(value_i[track][i]), draws_i[track][:, i], float(sd_interval[i])
+                float(value_i[track][i]), draws_i[track][:, i], total_sd
             )
             interval_rows.append(
                 {
@@ -732,7 +890,9 @@ def section_roughness(
                     "iri_high_m_per_km": high,
                     "iri_posterior_low_m_per_km": q_low,
                     "iri_posterior_high_m_per_km": q_high,
-                    "iri_systematic_relative_sd": float(sd_interval[i]),
+                    "iri_systematic_relative_sd": total_sd,
+                    "iri_axle_relative_sd": float(sd_interval[i]),
+                    "iri_parameter_relative_sd": parameter_sd,
                 }
             )
     return pd.DataFrame(rows), pd.DataFrame(interval_rows)

@@ -350,8 +350,9 @@ def transfer_matrix(model: AugmentedModel, frequency_hz: np.ndarray) -> np.ndarr
         left = cf @ v  # (4, 14)
         right_w, right_d = np.linalg.solve(v, bw), np.linalg.solve(v, bd)  # (14, 4)
         weight = 1.0 / (s[:, None] - lam[None, :])  # (nf, 14)
-        g = np.einsum("im,km,mj->kij", left, weight, right_w)
-        g += np.einsum("im,km,mj->kij", left, weight * s[:, None], right_d)
+        # batched matrix products (einsum over three complex operands is unoptimised)
+        g = (left[None] * weight[:, None, :]) @ right_w
+        g += (left[None] * (weight * s[:, None])[:, None, :]) @ right_d
     else:
         lhs = s[:, None, None] * np.eye(N_VEHICLE)[None] - a[None]
         x = np.linalg.solve(lhs, bw[None] + s[:, None, None] * bd[None])
@@ -388,6 +389,27 @@ def grouped_spectra(
     model = model.reshape(ng, group, N_WHEELS, N_WHEELS).mean(axis=1)
     periodogram = periodogram.reshape(ng, group, N_WHEELS, N_WHEELS).mean(axis=1)
     return model, periodogram
+
+
+class WhittleEigen:
+    """:func:`whittle_log_likelihood` for many ``(Gd(n0), S_v)`` at O(groups) cost each.
+
+    ``M_g = U diag(lambda) U^H`` once per group, so ``S_z = U diag(Gd lambda + S_v) U^H``:
+    ``log det S_z = sum log(Gd lambda + S_v)`` and ``tr(S_z^-1 P_g) = sum q / (Gd lambda + S_v)``
+    with ``q = diag(U^H P_g U)``; the same value as :func:`whittle_log_likelihood` (to
+    rounding) without a 4 x 4 solve per group and evaluation.
+    """
+
+    def __init__(self, model_spectra: np.ndarray, periodogram: np.ndarray) -> None:
+        values, vectors = np.linalg.eigh(model_spectra)
+        self.values = np.clip(values, 0.0, None)
+        rotated = np.conj(vectors.transpose(0, 2, 1)) @ periodogram @ vectors
+        self.projected = np.real(np.diagonal(rotated, axis1=1, axis2=2))
+
+    def __call__(self, gd_n0_m3: float, noise_psd: float, n: int, sample_rate_hz: float) -> float:
+        sz = gd_n0_m3 * self.values + noise_psd
+        value = np.log(sz) + self.projected / (sz * (n * sample_rate_hz))
+        return float(-value.sum(axis=1).mean())
 
 
 def whittle_log_likelihood(
@@ -443,7 +465,10 @@ def posterior_error_draws(
     if n % 2 == 0:
         white[:, -1] = white[:, -1].real * np.sqrt(2.0)
     n_fft = 2 * (nf - 1)
-    spectrum = np.einsum("kij,ckj->cki", factor, white) * np.sqrt(n_fft * sample_rate_hz)
+    spectrum = factor[None, :, :, 0] * white[:, :, None, 0]
+    for j in range(1, N_WHEELS):
+        spectrum += factor[None, :, :, j] * white[:, :, None, j]
+    spectrum *= np.sqrt(n_fft * sample_rate_hz)
     return scipy.fft.irfft(spectrum, n=n_fft, axis=1)[:, :n]
 
 

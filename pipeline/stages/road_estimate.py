@@ -3,11 +3,14 @@
 Reads the smoothed loads, the speed and distance (signals), the sections and, for the
 comparison, the drive's own profile and alignment; the vehicle is the identified one
 (``processed/identification/<drive>.yaml``) when it exists, else the drive's nominal vehicle
-file, and every table says which (``vehicle_source``: identified | nominal).
+file, and every table says which (``vehicle_source``: identified | nominal). The identified
+parameters' sd and correlation (``processed/identification/<drive>.json``) and the loads' gain
+nuisance ``identification.load_gain_sd`` are propagated into the IRI intervals.
 
 Writes ``processed/road_estimate/<drive>.parquet`` (the band-limited profile on a regular grid
-of drive distance with its sd per point, and where the drive has a road profile that profile
-band-limited the same way, ``reference_<track>_height_m``),
+of drive distance with the smoother's sd per point, ``<track>_height_sd_m``, and the sd of its
+error inside the band, ``<track>_height_band_sd_m``, and where the drive has a road profile
+that profile band-limited the same way, ``reference_<track>_height_m``),
 ``processed/road_estimate_roughness/<drive>.parquet``
 (per section and track: the roughness table's columns, ``source`` = estimated, the 95 %
 intervals and the recoverable band) and ``processed/road_estimate_intervals/<drive>.parquet``
@@ -39,6 +42,7 @@ from pipeline.road_estimate.estimate import (
     section_roughness,
 )
 from pipeline.road_estimate.reference import reference_height, reference_iri, reference_profile
+from pipeline.road_estimate.uncertainty import ParameterCovariance
 
 STAGE = "road_estimate"
 SOURCE = ESTIMATED
@@ -49,8 +53,13 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     settings = config.road_estimate
     meta = read_drive_meta(paths, drive_id)
     identified = paths.identified_vehicle(drive_id)
+    covariance = None
     if identified.is_file():
         vehicle, vehicle_source = read_vehicle_file(identified), "identified"
+        if paths.identification_json(drive_id).is_file():
+            covariance = ParameterCovariance.from_identification(
+                paths.identification_json(drive_id)
+            )
     else:
         vehicle, vehicle_source = read_vehicle(paths, meta.vehicle_id), "nominal"
     signals = read_table(
@@ -68,6 +77,8 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         vehicle,
         settings,
         np.column_stack([smoothed[schema.load_sd(w)].to_numpy() for w in schema.WHEELS]),
+        covariance,
+        config.identification.load_gain_sd,
     )
     by_section, by_interval = section_roughness(
         estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
@@ -78,6 +89,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
             schema.SECTION_ID: estimate.section_id,
             **{schema.height(t): estimate.height_m[t] for t in schema.TRACKS},
             **{f"{t}_height_sd_m": estimate.height_sd_m[t] for t in schema.TRACKS},
+            **{f"{t}_height_band_sd_m": estimate.height_band_sd_m[t] for t in schema.TRACKS},
         }
     )
     estimated = profile_frame[profile_frame[schema.SECTION_ID] >= 0]
@@ -152,16 +164,25 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         ),
     ]
     if len(by_section):
-        allowance = by_section.loc[by_section["track"] != "mean", "iri_systematic_relative_sd"]
+        tracks = by_section["track"] != "mean"
+        allowance = by_section.loc[tracks, "iri_systematic_relative_sd"]
+        parameter = by_section.loc[tracks, "iri_parameter_relative_sd"]
         rows.append(
             measured_row(
                 STAGE,
-                "IRI allowance (front vs rear wheels)",
+                "IRI allowance (beyond the posterior)",
                 "iri_m_per_km",
                 float(allowance.max()),
                 "relative sd beyond the posterior, largest over the sections (mean "
-                f"{allowance.mean():.3g}): from the disagreement of each track's front and rear "
-                "wheel estimates",
+                f"{allowance.mean():.3g}): the disagreement of each track's front and rear "
+                "wheel estimates, and the car's parameters and the loads' gains propagated "
+                f"(mean {parameter.mean():.3g}; "
+                + (
+                    f"{len(covariance.names)} identified parameters"
+                    if covariance is not None
+                    else "no identified parameter covariance"
+                )
+                + f", load gain sd {config.identification.load_gain_sd:g})",
             )
         )
     for fit in estimate.fits:
