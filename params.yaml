@@ -78,6 +78,7 @@ road_estimate:                     # road profile from the wheel loads (after se
   interval_m: 100.0
   iri_systematic_floor_relative_sd: 0.01 # least IRI error shared by both axles (beyond posterior)
   seed: 0
+  max_sample_rate_hz: 250.0        # faster loads are decimated to this rate or below first
 
 simulation:
   models: [quarter_car, full_car]

@@ -119,6 +119,7 @@ class RoadEstimateSettings:
     (:func:`pipeline.road_estimate.estimate.axle_allowance`); ``iri_systematic_floor_relative_sd``
     is the least relative sd of the part both axles share, which that disagreement cannot see
     (1 %: the RMS IRI error of the method on known-truth drives, 0.84 %, rounded up).
+    Loads faster than ``max_sample_rate_hz`` (Hz) are decimated to it or below first.
     """
 
     grid_interval_m: float = 0.05
@@ -131,6 +132,7 @@ class RoadEstimateSettings:
     interval_m: float = 100.0
     iri_systematic_floor_relative_sd: float = 0.01
     seed: int = 0
+    max_sample_rate_hz: float = 250.0
 
 
 @dataclass(frozen=True)

@@ -393,7 +393,7 @@ def _test_road(length_m, dx, gd_n0, waviness, rng):
     return np.fft.irfft(np.fft.rfft(white) * np.sqrt(psd / (2 * dx)), n)
 
 
-def _independent_drive(speeds_kmh, seed, section_m=2000.0, dynamics="full_car"):
+def _independent_drive(speeds_kmh, seed, section_m=2000.0, dynamics="full_car", fs=200.0):
     rng = np.random.default_rng(seed)
     vehicle = replace(NOMINAL, vehicle_id="independent")
     if dynamics == "half_cars":
@@ -405,7 +405,7 @@ def _independent_drive(speeds_kmh, seed, section_m=2000.0, dynamics="full_car"):
             roll_inertia_kg_m2=NOMINAL.sprung_mass_kg * NOMINAL.front.half_track_m**2,
             rear=replace(NOMINAL.rear, half_track_m=NOMINAL.front.half_track_m),
         )
-    fs, dx = 200.0, 0.01
+    dx = 0.01
     length = section_m * len(speeds_kmh) + 200.0
     gd = ISO8608_GD_N0_M3["C"] * 0.8
     tracks = {t: _test_road(length, dx, gd, 2.5, rng) for t in ("left", "right")}
@@ -666,3 +666,31 @@ def test_propagated_iri_sd_matches_re_estimates_with_the_car_and_a_gain_moved():
     assert abs(moved["right"] / base["right"] - 1) < 0.2 * left_fl
     # the left track's sd holds FL's and RL's shares in quadrature: FL's is at least half of it
     assert 0.5 * fit.parameter_relative_sd["left"] < left_fl < fit.parameter_relative_sd["left"]
+
+
+def test_loads_faster_than_the_rate_limit_are_decimated_and_still_meet_the_goals():
+    # a 1 kHz drive from the independent generator: decimated to 250 Hz (the smallest whole
+    # factor to 250 Hz or below); counts stay in the loads' own samples
+    vehicle, time, x, speed, loads, road_x, heights, _gd = _independent_drive(
+        (100.0,), 41, section_m=1000.0, fs=1000.0
+    )
+    sections = _fixed_sections(x, 1000.0)
+    settings = RoadEstimateSettings()
+    assert settings.max_sample_rate_hz == 250.0
+    speed = speed.copy()
+    speed[:3000] = 5.0  # 3 s "slow" at the start: below min_speed_mps
+    estimate = estimate_road(
+        time, x, speed, loads, sections, vehicle, settings, load_gain_sd=LOAD_GAIN_SD
+    )
+    assert estimate.slow_samples == 3000
+    assert estimate.fits[0].n_samples <= x.size // 4 + 1
+    tables = section_roughness(
+        estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
+    )
+    true = {t: np.interp(estimate.distance_m, road_x, h) for t, h in heights.items()}
+    (by_section, by_interval), _ = _compare(estimate, tables, true)
+    err_s, err_i, cover = _summary(by_section, by_interval)
+    assert err_s.max() < 0.10, err_s.max()
+    # the first 100 m hold the 83 m not placed on the road (bridged)
+    assert err_i[by_interval["start_m"] >= 100.0].max() < 0.15, err_i.max()
+    assert cover.all()

@@ -26,6 +26,10 @@ Per section (a block of samples in time, the section plus ``margin_s`` either si
    its per-point variance is the steady smoother covariance), treated the same way as the
    estimate, give the intervals of every derived value (IRI, Gd(n0)) as draw quantiles.
 
+Loads sampled faster than ``max_sample_rate_hz`` are first decimated by the smallest whole
+factor that brings them to it or below (anti-alias FIR, zero phase): the band the loads carry
+ends far below that Nyquist frequency, and the filter's cost and memory grow with the rate.
+
 Samples below ``min_speed_mps`` are not placed on the distance grid (the car does not move
 along the road); a section with too few moving samples gets no estimate.
 """
@@ -452,6 +456,26 @@ def estimate_road(
     if not np.isfinite(loads).all():
         raise ValueError("loads must be finite (the smoothed loads are)")
     dt = float(np.median(np.diff(t)))
+    # counted at the loads' own rate, before any decimation
+    lift_off = int((loads < 0.05 * np.abs(loads.mean(axis=0))).any(axis=1).sum())
+    slow = sum(
+        int((v[int(a) : int(b)] < settings.min_speed_mps).sum())
+        for a, b in zip(sections["start_index"], sections["end_index"], strict=True)
+    )
+    step = max(int(np.ceil(1.0 / (dt * settings.max_sample_rate_hz) - 1e-9)), 1)
+    if step > 1:
+        # the band the loads carry lies far below the decimated Nyquist frequency (the short
+        # edge is at least 2.5 samples at the fast speed, recoverable_band): an anti-alias FIR
+        # run forwards and backwards, then every step-th sample
+        loads = scipy.signal.decimate(loads, step, ftype="fir", axis=0, zero_phase=True)
+        t, x, v = t[::step], x[::step], v[::step]
+        if load_sd_N is not None:
+            load_sd_N = np.asarray(load_sd_N)[::step]
+        sections = sections.assign(
+            start_index=-(-sections["start_index"].astype(np.int64) // step),
+            end_index=-(-sections["end_index"].astype(np.int64) // step),
+        )
+        dt *= step
     wheelbase = vehicle.wheelbase_m
     contacts = [
         float(
@@ -479,21 +503,17 @@ def estimate_road(
     fits: list[SectionFit] = []
     rng = np.random.default_rng(settings.seed)
     margin = round(settings.margin_s / dt)
-    lift_off = int((loads < 0.05 * np.abs(loads.mean(axis=0))).any(axis=1).sum())
-    slow = 0
     for row in sections.itertuples(index=False):
         lo = max(int(row.start_index) - margin, 0)
         hi = min(int(row.end_index) + margin, t.size)
         inside = slice(int(row.start_index), int(row.end_index))
         moving_inside = v[inside] >= settings.min_speed_mps
         if moving_inside.sum() < MIN_BLOCK_SAMPLES:
-            slow += int((~moving_inside).sum())
             continue
         block = slice(lo, hi)
         z = loads[block] - loads[block].mean(axis=0)
         vb, xb = v[block], x[block]
         moving = vb >= settings.min_speed_mps
-        slow += int((~moving_inside).sum())
         speed = float(np.median(v[inside][moving_inside]))
         noise_floor = 1.0
         if load_sd_N is not None:

@@ -101,8 +101,8 @@ def car_transfer(vehicle: VehicleParameters, frequency_hz: np.ndarray) -> np.nda
     """Dynamic wheel loads per unit road height under each wheel, (nf, 4, 4), N/m.
 
     ``G = C_f (sI - A)^-1 (B_w + s B_d) + D_w + s D_d`` of the 7-DOF car, ``s = 2 pi i f``: the
-    vehicle part of :func:`pipeline.road_estimate.model.transfer_matrix`, without the road
-    prior (a few hundred frequencies: a direct solve per frequency).
+    vehicle part of :func:`pipeline.road_estimate.model.transfer_matrix` without the road
+    prior, by the car's modes (a direct solve per frequency if they are ill conditioned).
     """
     car = full_car_model(vehicle)
     a, b = car.state_space()
@@ -110,9 +110,18 @@ def car_transfer(vehicle: VehicleParameters, frequency_hz: np.ndarray) -> np.nda
     bw, bd = b[:, :N_WHEELS], b[:, N_WHEELS : 2 * N_WHEELS]
     dw, dd = df[:, :N_WHEELS], df[:, N_WHEELS : 2 * N_WHEELS]
     s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
-    lhs = s[:, None, None] * np.eye(a.shape[0])[None] - a[None]
-    x = np.linalg.solve(lhs, bw[None] + s[:, None, None] * bd[None])
-    return cf[None] @ x + dw[None] + s[:, None, None] * dd[None]
+    lam, v = np.linalg.eig(a)
+    if np.linalg.cond(v) < 1e7:
+        # (sI - A)^-1 = V diag(1 / (s - lambda)) V^-1: a sum over the modes
+        left = cf @ v
+        right_w, right_d = np.linalg.solve(v, bw), np.linalg.solve(v, bd)
+        weight = 1.0 / (s[:, None] - lam[None, :])
+        g = (left[None] * weight[:, None, :]) @ right_w
+        g += (left[None] * (weight * s[:, None])[:, None, :]) @ right_d
+    else:
+        lhs = s[:, None, None] * np.eye(a.shape[0])[None] - a[None]
+        g = cf[None] @ np.linalg.solve(lhs, bw[None] + s[:, None, None] * bd[None])
+    return g + dw[None] + s[:, None, None] * dd[None]
 
 
 def golden_car_weight(frequency_cycles_per_m: np.ndarray) -> np.ndarray:
@@ -136,7 +145,7 @@ def _estimate_spectra(
     # W = S_w G^H S_z^-1, so W^H = S_z^-1 G S_w (S_z Hermitian)
     wh = np.linalg.solve(sz, transfer) * prior_psd[:, None, None]
     w = np.conj(wh.transpose(0, 2, 1))
-    return np.real(np.einsum("kij,kjl,kil->ki", w, periodogram, np.conj(w)))
+    return np.real(((w @ periodogram) * np.conj(w)).sum(axis=2))
 
 
 def iri_sensitivities(
