@@ -45,6 +45,7 @@ import scipy.fft
 import scipy.ndimage
 import scipy.optimize
 import scipy.signal
+import scipy.sparse
 
 from pipeline.config import RoadEstimateSettings
 from pipeline.road.iri import iri
@@ -132,7 +133,7 @@ class RoadEstimate:
     height_m, height_sd_m : dict track -> ndarray, shape (p,)
         Band-limited estimate and its sd per point (smoother covariance of the fused heights;
         NaN outside the estimated sections), m.
-    samples_m : dict track -> ndarray, shape (s, p)
+    samples_m : dict track -> ndarray of float32, shape (s, p)
         Band-limited posterior draws, m.
     fits : list of SectionFit
     lift_off_samples : int
@@ -333,29 +334,35 @@ def _spline_at(values: np.ndarray, position: np.ndarray) -> np.ndarray:
     ok = np.isfinite(u) & (u >= 0.0) & (u <= n - 1)
     out = np.full((u.size, *values.shape[1:]), np.nan)
     base = np.floor(u[ok]).astype(np.int64)
-    t = (u[ok] - base).reshape(-1, *([1] * (values.ndim - 1)))
-    weights = (
-        (1.0 - t) ** 3 / 6.0,
-        (3.0 * t**3 - 6.0 * t**2 + 4.0) / 6.0,
-        (-3.0 * t**3 + 3.0 * t**2 + 3.0 * t + 1.0) / 6.0,
-        t**3 / 6.0,
+    t = u[ok] - base
+    weights = np.column_stack(
+        [
+            (1.0 - t) ** 3 / 6.0,
+            (3.0 * t**3 - 6.0 * t**2 + 4.0) / 6.0,
+            (-3.0 * t**3 + 3.0 * t**2 + 3.0 * t + 1.0) / 6.0,
+            t**3 / 6.0,
+        ]
     )
-    acc = weights[0] * padded[base]
-    for k in range(1, 4):
-        acc += weights[k] * padded[base + k]
-    out[ok] = acc
+    # four coefficients per point: a sparse (points x coefficients) product, one pass in C
+    columns = base[:, None] + np.arange(4)[None, :]
+    rows = np.arange(0, 4 * base.size + 1, 4)
+    select = scipy.sparse.csr_matrix(
+        (weights.ravel(), columns.ravel(), rows), shape=(base.size, padded.shape[0])
+    )
+    out[ok] = (select @ padded.reshape(padded.shape[0], -1)).reshape(-1, *values.shape[1:])
     return out
 
 
 def _fuse(front: np.ndarray, rear: np.ndarray, var_front: float, var_rear: float):
     """Inverse-variance combination where both exist, the one that exists elsewhere."""
     wf, wr = 1.0 / var_front, 1.0 / var_rear
-    both = np.isfinite(front) & np.isfinite(rear)
-    out = np.where(np.isfinite(front), front, rear)
-    out = np.where(both, (wf * np.nan_to_num(front) + wr * np.nan_to_num(rear)) / (wf + wr), out)
-    var = np.where(both, 1.0 / (wf + wr), np.where(np.isfinite(front), var_front, var_rear))
-    if var.ndim > 1:
-        var = var[:, 0]
+    out = (wf * front + wr * rear) / (wf + wr)
+    missing = np.isnan(out)
+    if missing.any():
+        out[missing] = np.where(np.isfinite(front[missing]), front[missing], rear[missing])
+    f0, r0 = (front[:, 0], rear[:, 0]) if front.ndim > 1 else (front, rear)
+    both = np.isfinite(f0) & np.isfinite(r0)
+    var = np.where(both, 1.0 / (wf + wr), np.where(np.isfinite(f0), var_front, var_rear))
     return out, var
 
 
@@ -496,7 +503,12 @@ def estimate_road(
     grid = origin + dx * np.arange(int(np.floor((end - origin) / dx)) + 1)
     height = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
-    draws = {tr: np.full((settings.posterior_samples, grid.size), np.nan) for tr in TRACKS}
+    # single precision: the draws are the largest arrays of a long drive (2 x 24 values per
+    # 5 cm), and their IRI quantiles need no more than 7 digits
+    draws = {
+        tr: np.full((settings.posterior_samples, grid.size), np.nan, dtype=np.float32)
+        for tr in TRACKS
+    }
     axle = {tr: np.full((2, grid.size), np.nan) for tr in TRACKS}
     band_sd = {tr: np.full(grid.size, np.nan) for tr in TRACKS}
     section_of = np.full(grid.size, -1, dtype=np.int64)
@@ -645,7 +657,7 @@ def _iri_ranges(grid: np.ndarray, h: np.ndarray, starts: np.ndarray, ends: np.nd
     ok = np.isfinite(h)
     if ok.sum() < 2:
         return np.full(starts.size, np.nan)
-    return iri(grid[ok], h[ok]).iri_in_ranges(starts, ends)
+    return iri(grid[ok], np.asarray(h[ok], dtype=float)).iri_in_ranges(starts, ends)
 
 
 def _iri_both(grid, h, starts, ends, i_starts, i_ends):
