@@ -7,6 +7,7 @@ agreement, coherence over 1-20 m at 60 km/h and above).
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -123,3 +124,28 @@ def test_stage_on_a_processed_drive_with_and_without_the_identified_vehicle(tmp_
     truth_error = (table["iri_m_per_km"] / table["reference_iri_m_per_km"] - 1).abs().mean()
     print(f"mean |IRI error| nominal car {nominal_error:.4f}, truth car {truth_error:.4f}")
     assert truth_error < nominal_error
+    # the gain nuisance alone without an identification report; with one, its parameters'
+    # covariance is propagated too (here the front tyre stiffness with a 3 % sd)
+    gain_only = table.set_index(["section_id", "track"])["iri_parameter_relative_sd"]
+    assert (gain_only > 0).all()
+    assert "no identified parameter covariance" in " ".join(quality["detail"])
+    name = "axles.front.tyre_stiffness_N_per_m"
+    sd = 0.03 * drive.truth.vehicle.front.tyre_stiffness_N_per_m
+    paths.identification_json("est").write_text(
+        json.dumps(
+            {
+                "correlation": {"names": [name], "matrix": [[1.0]]},
+                "vehicle": {"axles": {"front": {"tyre_stiffness_N_per_m": {"sd": sd}}}},
+            }
+        )
+    )
+    run_stage("road_estimate", config, paths)
+    with_car = read_table(paths.table("road_estimate_roughness", "est"))
+    quality = read_table(paths.quality("road_estimate", "est"))
+    both = with_car.set_index(["section_id", "track"])["iri_parameter_relative_sd"]
+    assert (both > gain_only).all()
+    assert "1 identified parameters" in " ".join(quality["detail"])
+    profile = read_table(paths.table("road_estimate", "est"))
+    inside = profile[(profile["section_id"] >= 0) & profile["left_height_band_sd_m"].notna()]
+    assert len(inside) > 0.9 * (profile["section_id"] >= 0).sum()
+    assert (inside["left_height_band_sd_m"] < inside["left_height_sd_m"]).all()
