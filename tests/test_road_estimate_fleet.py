@@ -7,12 +7,13 @@ agreement, coherence over 1-20 m at 60 km/h and above).
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
 import pytest
 import yaml
-from test_road_estimate import _coherence, _summary, _synth_case
+from test_road_estimate import MAX_MEAN_HALF_WIDTH, _coherence, _half_width, _summary, _synth_case
 
 from pipeline.config import load_config
 from pipeline.fleet.executor import run_stage
@@ -32,8 +33,10 @@ def test_twenty_synthetic_drives_meet_the_goals():
     sections, intervals, coherence = [], [], []
     for k in range(20):
         road_class = "ABCD"[k % 4]
+        # the truth synthesised at 400 Hz (as the fast tests), not 1 kHz: about 7 s less per
+        # drive; the loads are read at the 200 Hz gauge rate either way
         estimate, by_section, by_interval, limited = _synth_case(
-            road_class, 1000 + k, (40.0, 60.0, 80.0, 100.0), truth_rate_hz=1000.0
+            road_class, 1000 + k, (40.0, 60.0, 80.0, 100.0)
         )
         sections.append(by_section.assign(drive=k, road_class=road_class))
         intervals.append(by_interval.assign(drive=k))
@@ -53,8 +56,10 @@ def test_twenty_synthetic_drives_meet_the_goals():
         f"p95 {err_i.quantile(0.95):.4f}; coverage {cover.mean():.3f} (100 m "
         f"{cover_i.mean():.3f}); allowance sd mean {allowance.mean():.4f} max "
         f"{allowance.max():.4f}; class {classes:.3f}; "
-        f"coherence min {min(coherence):.4f}"
+        f"coherence min {min(coherence):.4f}; mean half-width {_half_width(by_section).mean():.4f}"
+        f" (100 m {_half_width(by_interval).mean():.4f})"
     )
+    assert _half_width(by_section).mean() < MAX_MEAN_HALF_WIDTH
     assert err_s.max() < 0.10
     assert err_i.max() < 0.15
     assert cover.mean() >= 0.9
@@ -119,3 +124,28 @@ def test_stage_on_a_processed_drive_with_and_without_the_identified_vehicle(tmp_
     truth_error = (table["iri_m_per_km"] / table["reference_iri_m_per_km"] - 1).abs().mean()
     print(f"mean |IRI error| nominal car {nominal_error:.4f}, truth car {truth_error:.4f}")
     assert truth_error < nominal_error
+    # the gain nuisance alone without an identification report; with one, its parameters'
+    # covariance is propagated too (here the front tyre stiffness with a 3 % sd)
+    gain_only = table.set_index(["section_id", "track"])["iri_parameter_relative_sd"]
+    assert (gain_only > 0).all()
+    assert "no identified parameter covariance" in " ".join(quality["detail"])
+    name = "axles.front.tyre_stiffness_N_per_m"
+    sd = 0.03 * drive.truth.vehicle.front.tyre_stiffness_N_per_m
+    paths.identification_json("est").write_text(
+        json.dumps(
+            {
+                "correlation": {"names": [name], "matrix": [[1.0]]},
+                "vehicle": {"axles": {"front": {"tyre_stiffness_N_per_m": {"sd": sd}}}},
+            }
+        )
+    )
+    run_stage("road_estimate", config, paths)
+    with_car = read_table(paths.table("road_estimate_roughness", "est"))
+    quality = read_table(paths.quality("road_estimate", "est"))
+    both = with_car.set_index(["section_id", "track"])["iri_parameter_relative_sd"]
+    assert (both > gain_only).all()
+    assert "1 identified parameters" in " ".join(quality["detail"])
+    profile = read_table(paths.table("road_estimate", "est"))
+    inside = profile[(profile["section_id"] >= 0) & profile["left_height_band_sd_m"].notna()]
+    assert len(inside) > 0.9 * (profile["section_id"] >= 0).sum()
+    assert (inside["left_height_band_sd_m"] < inside["left_height_sd_m"]).all()
