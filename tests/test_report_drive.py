@@ -376,3 +376,45 @@ def test_the_page_shows_the_identified_car_beside_the_nominal_one(monkeypatch):
     assert "2.0 % identified vs 20.0 % nominal" in cars[:3000]
     behind = pd.read_parquet(io.BytesIO(files["data/comparison.parquet"]))
     assert set(behind["vehicle"]) == {"nominal", "identified"}
+
+
+def _figure(facecolor: str = "white"):
+    from pipeline.report import figures
+
+    figure, axes = figures.new_figure(6.0, 3.0, rows=2)
+    figure.set_facecolor(facecolor)
+    x = np.linspace(0.0, 10.0, 500)
+    axes[0].plot(x, np.sin(x), label="sin")
+    axes[0].set_title("a title with $10^{2}$")
+    axes[0].legend()
+    axes[1].semilogy(x, np.exp(x))
+    axes[1].axvspan(2.0, 3.0, color="0.9", alpha=0.5)
+    return figure
+
+
+@pytest.mark.parametrize("facecolor", ["white", "none"])
+def test_png_bytes_are_the_pixels_of_savefig(facecolor):
+    """The report's PNG writer (one Agg draw, RGB when opaque, zlib level 3) gives the pixels
+    and size that matplotlib's savefig gives, keeps alpha where the figure is not opaque, and
+    the same bytes twice."""
+    import io
+
+    from PIL import Image
+
+    from pipeline.report import figures
+
+    figure = _figure(facecolor)
+    ours = figures.png_bytes(figure)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=figures.DPI, metadata={"Software": None})
+    theirs = Image.open(io.BytesIO(buffer.getvalue()))
+    image = Image.open(io.BytesIO(ours))
+    assert image.mode == ("RGB" if facecolor == "white" else "RGBA")
+    assert image.size == theirs.size == (6 * figures.DPI, 3 * figures.DPI)
+    assert image.info["dpi"] == theirs.info["dpi"]
+    np.testing.assert_array_equal(
+        np.asarray(image.convert("RGBA")), np.asarray(theirs.convert("RGBA"))
+    )
+    assert figure.dpi == 100  # the figure's own dpi is restored
+    assert figures.png_bytes(_figure(facecolor)) == ours
+    assert b"Software" not in ours and b"tEXt" not in ours

@@ -5,7 +5,6 @@ Figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas (no pypl
 
 from __future__ import annotations
 
-import io
 import itertools
 from pathlib import Path
 
@@ -96,11 +95,9 @@ def calibration_figure(fit: CalibrationFit, *, confidence: float = 0.95) -> Figu
 
 def figure_png(figure: Figure) -> bytes:
     """PNG bytes of a figure (deterministic: no timestamp metadata), at the reports' dpi."""
-    from pipeline.report.figures import DPI
+    from pipeline.report.figures import png_bytes
 
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
-    return buffer.getvalue()
+    return png_bytes(figure)
 
 
 def sensitivity_mV_per_kN(fit: CalibrationFit) -> float:

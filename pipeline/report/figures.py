@@ -60,11 +60,34 @@ def fixed_margins(
 #: Resolution of every report PNG (dots per inch).
 DPI = 150
 
+#: zlib level of the report PNGs: level 3 encodes in about half the time of PIL's default 6
+#: for files 1-8 % larger (measured on the sample drives' figures).
+PNG_COMPRESS_LEVEL = 3
+
 
 def png_bytes(figure: Figure, dpi: int = DPI) -> bytes:
-    """The figure as PNG bytes without a software stamp (deterministic output)."""
+    """The figure as PNG bytes without a software stamp (deterministic output).
+
+    The same pixels as ``figure.savefig(format="png", dpi=dpi)``, drawn once on the Agg
+    canvas; an opaque figure (every report figure) is written as RGB, not RGBA (a quarter
+    less to compress), at :data:`PNG_COMPRESS_LEVEL`.
+    """
+    from PIL import Image
+
+    canvas = figure.canvas
+    if not isinstance(canvas, FigureCanvasAgg):
+        canvas = FigureCanvasAgg(figure)
+    original_dpi = figure.dpi
+    figure.dpi = dpi
+    try:
+        canvas.draw()
+        rgba = np.asarray(canvas.buffer_rgba())
+        opaque = bool((rgba[..., 3] == 255).all())
+        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if opaque else rgba.copy())
+    finally:
+        figure.dpi = original_dpi
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
+    image.save(buffer, format="png", dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
     return buffer.getvalue()
 
 
