@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from pipeline.bench.case_end_to_end import measure, scaling_exponent, stage_times
-from pipeline.bench.runner import CASES, TARGETS, Target
+from pipeline.bench.runner import CASES, TARGETS, VIEWS, Target
 from pipeline.cli import COMMANDS, command_named, main
+from pipeline.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +74,8 @@ def test_cases_of_the_command_are_the_runners():
         "road_estimate",
         "fleet",
     }
-    assert {t.case for t in TARGETS} <= set(CASES)
+    assert {t.case for t in TARGETS} <= set(CASES) | set(VIEWS)
+    assert set(VIEWS) == {"profile", "repro"}
 
 
 def test_target_check_compares_and_leaves_unmeasured_open():
@@ -231,3 +233,40 @@ def test_stages_that_only_read_calibrations_do_not_import_statsmodels():
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["False", "False", "False"]
+
+
+def test_repro_view_is_the_ratio_of_the_two_timed_graphs(tmp_path, monkeypatch):
+    """``bench repro`` times end_to_end's repro and floor graphs in one copy (incremental off)
+    and judges their ratio against the end-to-end goal."""
+    import yaml
+
+    from pipeline.bench import case_end_to_end, case_repro, runner
+
+    root = tmp_path / "root"
+    root.mkdir()
+    (root / "dvc.yaml").write_text("stages: {}\n")
+    (root / "params.yaml").write_text(yaml.safe_dump({"drives": ["d1", "d2"]}))
+    seen = []
+
+    def fake_repro(work, repeats):
+        seen.append(("repro", repeats, yaml.safe_load((work / "params.yaml").read_text())))
+        return {"sample_repro_s": 30.0, "repro_load_average": [1.0]}
+
+    def fake_floor(work, repeats):
+        seen.append(("floor", repeats, work))
+        return {"dvc_floor_s": 10.0, "dvc_floor_load_average": [1.0]}
+
+    monkeypatch.setattr(case_end_to_end, "_repro", fake_repro)
+    monkeypatch.setattr(case_end_to_end, "_floor", fake_floor)
+    result = case_repro.run(repeats=3, root=root)
+    assert result["repro_floor_ratio"] == pytest.approx(3.0)
+    assert result["sample_drives"] == ["d1", "d2"] and result["repeats"] == 2
+    assert [s[:2] for s in seen] == [("repro", 2), ("floor", 2)]
+    assert seen[0][2]["fleet"]["incremental"] is False
+    assert not (root / "processed").exists()  # the copy ran, not the root
+    (target,) = [t for t in runner.TARGETS if t.case == "repro"]
+    assert target.check(result)["met"] is True
+    assert target.check({**result, "repro_floor_ratio": 17.7})["met"] is False
+    assert case_repro.run(quick=True, root=root)["repeats"] == 1
+    with pytest.raises(InputError):
+        case_repro.run(root=tmp_path / "none")

@@ -32,8 +32,9 @@ CASES: tuple[str, ...] = (
     "fleet",
 )
 
-#: Cases run only when named (``bench profile``): views that explain others, without targets.
-VIEWS: tuple[str, ...] = ("profile",)
+#: Cases run only when named (``bench profile``): views that explain others (``profile``,
+#: without targets) or measure part of one (``repro``: end_to_end's repro / floor ratio alone).
+VIEWS: tuple[str, ...] = ("profile", "repro")
 
 #: Environment variables that set the BLAS / OpenMP thread counts.
 THREAD_VARIABLES: tuple[str, ...] = (
@@ -90,6 +91,13 @@ TARGETS: tuple[Target, ...] = (
     Target("end_to_end", "ours_s", "<=", 60.0, "dvc repro -f of the sample drives, s (2 cores)"),
     Target(
         "end_to_end",
+        "repro_floor_ratio",
+        "<=",
+        4.0,
+        "dvc repro -f of the samples / of the same graph with bare Python starts (same run)",
+    ),
+    Target(
+        "repro",
         "repro_floor_ratio",
         "<=",
         4.0,

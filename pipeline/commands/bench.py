@@ -3,7 +3,9 @@
 Cases: ``iri``, ``vehicle``, ``kalman``, ``identify``, ``road_estimate`` and ``end_to_end`` (all by
 default); ``profile`` (run only when named) runs every stage for one drive at a time in its own
 process and prints per stage and drive the wall, start-up, import, run and CPU time and the
-peak RSS. Each case times
+peak RSS; ``repro`` (run only when named) measures end_to_end's ``dvc repro -f`` of the
+sample drives against the same graph of bare Python starts alone (minutes, not tens of
+minutes). Each case times
 our code and its baseline side by side in the same run, repeated, median reported; the results,
 the machine facts and each target with met / not met are written to ``reports/bench.json``
 after each case (``complete`` is false until the last one has run). ``end_to_end`` copies the
