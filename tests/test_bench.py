@@ -250,16 +250,17 @@ def test_repro_view_is_the_ratio_of_the_two_timed_graphs(tmp_path, monkeypatch):
 
     def fake_repro(work, repeats):
         seen.append(("repro", repeats, yaml.safe_load((work / "params.yaml").read_text())))
-        return {"sample_repro_s": 30.0, "repro_load_average": [1.0]}
+        return {"sample_repro_s": 30.0, "sample_repro_cpu_s": 50.0, "repro_load_average": [1.0]}
 
     def fake_floor(work, repeats):
         seen.append(("floor", repeats, work))
-        return {"dvc_floor_s": 10.0, "dvc_floor_load_average": [1.0]}
+        return {"dvc_floor_s": 10.0, "dvc_floor_cpu_s": 5.0, "dvc_floor_load_average": [1.0]}
 
     monkeypatch.setattr(case_end_to_end, "_repro", fake_repro)
     monkeypatch.setattr(case_end_to_end, "_floor", fake_floor)
     result = case_repro.run(repeats=3, root=root)
     assert result["repro_floor_ratio"] == pytest.approx(3.0)
+    assert result["repro_floor_cpu_ratio"] == pytest.approx(10.0)
     assert result["sample_drives"] == ["d1", "d2"] and result["repeats"] == 2
     assert [s[:2] for s in seen] == [("repro", 2), ("floor", 2)]
     assert seen[0][2]["fleet"]["incremental"] is False
@@ -270,3 +271,26 @@ def test_repro_view_is_the_ratio_of_the_two_timed_graphs(tmp_path, monkeypatch):
     assert case_repro.run(quick=True, root=root)["repeats"] == 1
     with pytest.raises(InputError):
         case_repro.run(root=tmp_path / "none")
+
+
+def test_repro_and_floor_report_wall_and_cpu_medians(tmp_path, monkeypatch):
+    from pipeline.bench import case_end_to_end
+
+    (tmp_path / "dvc.yaml").write_text(
+        "stages:\n  a:\n    cmd: python -m pipeline stage a\n    outs:\n    - out\n"
+    )
+    (tmp_path / "dvc.lock").write_text("schema: '2.0'\n")
+    runs = iter(range(10))
+
+    def fake_measure(command, cwd):
+        k = next(runs)
+        assert "python -c pass" in (cwd / "dvc.yaml").read_text() or k < 3
+        return {"wall_s": 10.0 + k, "user_s": 2.0 * k, "system_s": 1.0, "peak_rss_bytes": 1}
+
+    monkeypatch.setattr(case_end_to_end, "measure", fake_measure)
+    repro = case_end_to_end._repro(tmp_path, 2)  # runs 0 (untimed), 1, 2
+    assert repro["repro_f_s_all"] == [11.0, 12.0] and repro["sample_repro_s"] == 11.5
+    assert repro["repro_f_cpu_s_all"] == [3.0, 5.0] and repro["sample_repro_cpu_s"] == 4.0
+    floor = case_end_to_end._floor(tmp_path, 2)  # runs 3 (untimed), 4, 5
+    assert floor["dvc_floor_s_all"] == [14.0, 15.0] and floor["dvc_floor_cpu_s"] == 10.0
+    assert "python -m pipeline stage a" in (tmp_path / "dvc.yaml").read_text()  # restored

@@ -11,7 +11,9 @@ tree's largest process, from ``getrusage(RUSAGE_CHILDREN)`` of a small wrapper):
 - ``dvc_floor_s``: ``dvc repro -f`` of the same stage graph (same deps, outs and params, the
   outputs of the real run in place) with every command replaced by a bare ``python -c pass``:
   the cost of orchestration alone; ``sample_repro_s`` (= ``ours_s``) over it is
-  ``repro_floor_ratio`` (goal <= 4), both measured in the same run;
+  ``repro_floor_ratio`` (goal <= 4), both measured in the same run; ``sample_repro_cpu_s``,
+  ``dvc_floor_cpu_s`` and ``repro_floor_cpu_ratio`` are the same in CPU seconds (user +
+  system of the process tree), which a shared machine changes far less than wall times;
 - the same on a drive of about one hour at 1 kHz with four strain channels, read from one
   ASAM MDF4 file as a vehicle logger writes it (strain at 1 kHz, speed at 50 Hz and GPS at
   10 Hz, each in its own channel group; :func:`to_mdf4`): ``one_hour_s``,
@@ -256,14 +258,23 @@ def _repro(work: Path, repeats: int) -> dict[str, Any]:
         loads.append(load_average())
         forced.append(measure([dvc, "repro", "-f"], work))
     walls = [run["wall_s"] for run in forced]
+    cpus = [_cpu_s(run) for run in forced]
     return {
         "first_repro_s": first["wall_s"],
         "repro_f_s_all": walls,
         "repro_load_average": loads,
         "ours_s": float(np.median(walls)),
         "sample_repro_s": float(np.median(walls)),
+        "sample_repro_cpu_s": float(np.median(cpus)),
+        "repro_f_cpu_s_all": cpus,
         "peak_rss_bytes": max(run["peak_rss_bytes"] for run in [first, *forced]),
     }
+
+
+def _cpu_s(run: dict[str, Any]) -> float:
+    """User + system CPU seconds of a :func:`measure` run's process tree (what a shared
+    machine changes far less than the wall time)."""
+    return float(run["user_s"] + run["system_s"])
 
 
 #: The command of every stage in the orchestration floor: a bare Python start.
@@ -304,16 +315,20 @@ def _floor(work: Path, repeats: int) -> dict[str, Any]:
     try:
         (work / "dvc.yaml").write_text(floor_dvc_yaml(saved["dvc.yaml"].decode()))
         measure([dvc, "repro", "-f"], work)  # untimed: DVC records the new commands once
-        loads, walls = [], []
+        loads, runs = [], []
         for _ in range(repeats):
             loads.append(load_average())
-            walls.append(measure([dvc, "repro", "-f"], work)["wall_s"])
+            runs.append(measure([dvc, "repro", "-f"], work))
     finally:
         for name, data in saved.items():
             (work / name).write_bytes(data)
+    walls = [run["wall_s"] for run in runs]
+    cpus = [_cpu_s(run) for run in runs]
     return {
         "dvc_floor_s": float(np.median(walls)),
         "dvc_floor_s_all": walls,
+        "dvc_floor_cpu_s": float(np.median(cpus)),
+        "dvc_floor_cpu_s_all": cpus,
         "dvc_floor_load_average": loads,
     }
 
@@ -438,6 +453,9 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
             result.update(_repro(work, min(repeats, 2)))
             result.update(_floor(work, min(repeats, 2)))
             result["repro_floor_ratio"] = result["sample_repro_s"] / result["dvc_floor_s"]
+            result["repro_floor_cpu_ratio"] = (
+                result["sample_repro_cpu_s"] / result["dvc_floor_cpu_s"]
+            )
         drives = []
         for scale in scales:
             drive_id = f"bench-scale-{scale:g}x"

@@ -8,7 +8,9 @@ and its one-hour drive (which take tens of minutes): in a temporary copy of the 
 - ``dvc_floor_s``: median wall time of ``dvc repro -f`` of the same stage graph with every
   command a bare ``python -c pass`` (:func:`~pipeline.bench.case_end_to_end.floor_dvc_yaml`);
 - ``repro_floor_ratio``: the two measured in the same run (goal <= 4, the same target as
-  ``end_to_end.repro_floor_ratio``), each run with the machine's load average.
+  ``end_to_end.repro_floor_ratio``), each run with the machine's load average;
+- the same three in CPU seconds (``sample_repro_cpu_s``, ``dvc_floor_cpu_s``,
+  ``repro_floor_cpu_ratio``): on a shared machine they vary far less than wall times.
 
 ``python -m pipeline bench repro`` runs it (only when named); ``--repeats`` is capped at 2,
 ``--quick`` times each once.
@@ -48,9 +50,13 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
         result.update(_repro(work, times))
         result.update(_floor(work, times))
     result["repro_floor_ratio"] = result["sample_repro_s"] / result["dvc_floor_s"]
+    result["repro_floor_cpu_ratio"] = result["sample_repro_cpu_s"] / result["dvc_floor_cpu_s"]
     result["table"] = [
-        f"sample_repro_s {result['sample_repro_s']:.1f} s (load {result['repro_load_average']})",
-        f"dvc_floor_s    {result['dvc_floor_s']:.1f} s (load {result['dvc_floor_load_average']})",
-        f"ratio          {result['repro_floor_ratio']:.2f} (goal <= 4)",
+        f"sample_repro_s {result['sample_repro_s']:.1f} s wall, "
+        f"{result['sample_repro_cpu_s']:.1f} s CPU (load {result['repro_load_average']})",
+        f"dvc_floor_s    {result['dvc_floor_s']:.1f} s wall, "
+        f"{result['dvc_floor_cpu_s']:.1f} s CPU (load {result['dvc_floor_load_average']})",
+        f"ratio          {result['repro_floor_ratio']:.2f} wall (goal <= 4), "
+        f"{result['repro_floor_cpu_ratio']:.2f} CPU",
     ]
     return result
