@@ -51,6 +51,10 @@ def run(repeats: int = 3, quick: bool = False, root: Path | str | None = None) -
         "stage_totals": totals,
         "ours_s": wall,
         "startup_share": sum(t["startup_s"] for t in totals.values()) / wall,
+        # CPU seconds vary far less than wall times on a shared machine
+        "cpu_s": sum(t["cpu_s"] for t in totals.values()),
+        "startup_cpu_share": sum(t["startup_cpu_s"] for t in totals.values())
+        / sum(t["cpu_s"] for t in totals.values()),
         "table": profile.table(rows),
         "output_sha256": digests,
     }
