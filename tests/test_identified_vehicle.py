@@ -220,6 +220,17 @@ def test_the_fleet_takes_each_drives_answer_car(tmp_path):
             expected["simulated_dlc_vehicle_static"].mean().to_numpy(),
         )
     assert not np.allclose(by_drive["a"].to_numpy(), by_drive["b"].to_numpy())
+    # the page says whose simulated DLC each row is
+    cars = summary.groupby("drive_id")["simulated_car"].unique().to_dict()
+    assert {d: list(c) for d, c in cars.items()} == {
+        "a": ["identified (a)"],
+        "b": ["nominal (v)"],
+        "c": ["nominal (v)"],
+    }
+    from pipeline.report.fleet import build_fleet_report
+
+    page, _ = build_fleet_report(summary, [], "full_car", "point")
+    assert "simulated car" in page and "identified (a)" in page and "nominal (v)" in page
 
 
 # --------------------------------------------------------------------- report

@@ -129,8 +129,23 @@ def dlc_mixed_model(
 def fleet_summary(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pd.DataFrame:
     """Per drive and speed class (steady included sections): mean DLC (over the vehicle
     file's static load where the tables have it), IRI, peak load, RMSE and, where present,
-    the bias-removed RMSE and the measured and simulated lift-off shares."""
+    the bias-removed RMSE and the measured and simulated lift-off shares.
+
+    ``simulated_car`` says whose simulated DLC it is: ``"identified (<drive>)"``, the car
+    identified from that drive, where it was simulated, else ``"nominal (<vehicle file>)"``
+    (:func:`reference_rows`)."""
     names = comparisons.collect_schema().names()
+    vehicle = (
+        pl.col(schema.VEHICLE).fill_null(schema.NOMINAL_VEHICLE)
+        if schema.VEHICLE in names
+        else pl.lit(schema.NOMINAL_VEHICLE)
+    )
+    car = (
+        pl.when(vehicle.first() == schema.IDENTIFIED_VEHICLE)
+        .then(pl.format("identified ({})", pl.col("drive_id").first()))
+        .otherwise(pl.format("nominal ({})", pl.col("vehicle_id").first()))
+        .alias("simulated_car")
+    )
     suffix = "_dlc_vehicle_static" if "measured_dlc_vehicle_static" in names else "_dlc"
     extra = [
         pl.col(column).mean().alias(alias)
@@ -152,6 +167,7 @@ def fleet_summary(comparisons: pl.LazyFrame, model: str, tyre_model: str) -> pd.
             pl.col("measured_peak_N").max().alias("peak_measured_N"),
             pl.col("rmse_N").mean().alias("rmse_N"),
             pl.col("correlation").mean().alias("correlation"),
+            car,
             *extra,
         )
         .sort(["drive_id", "nominal_speed_kmh"])

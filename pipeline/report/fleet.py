@@ -121,8 +121,9 @@ def build_fleet_report(
         f'<p class="facts">{drives} drives ({drive_list}); reference model {esc(model)} with '
         f"{esc(tyre_model)} tyre contact; steady included sections only (no standstill, "
         "partial or uncovered section). DLC over the vehicle file's static wheel load, "
-        f'measured beside simulated.</p><p class="nav">{nav}</p>'
-        + (provenance_line(provenance) if provenance else "")
+        "measured beside simulated; the simulated car is each drive's identified car where "
+        "it has one, else its vehicle file (column simulated car)."
+        f'</p><p class="nav">{nav}</p>' + (provenance_line(provenance) if provenance else "")
     )
     page.heading("Drives and speed classes")
     shown = to_display_units(summary).rename(
@@ -130,6 +131,7 @@ def build_fleet_report(
             "drive_id": "drive",
             "dlc_measured": "DLC measured [-]",
             "dlc_simulated": "DLC simulated [-]",
+            "simulated_car": "simulated car",
             "peak_measured_kN": "peak measured [kN]",
             "liftoff_measured_pct": "lift-off measured [%]",
             "liftoff_simulated_pct": "lift-off simulated [%]",
