@@ -105,6 +105,7 @@ identification:                    # the car identified from its own drive (iden
   jackknife_blocks: 8              # blocks of the training sections for the jackknife variance (0: off)
   min_block_s: 10.0                # shortest jackknife block, s
   load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
+  max_train_s: 120.0               # training data fitted at most (middle of each section, shared by the speed classes; 0: all)
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

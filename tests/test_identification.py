@@ -201,6 +201,65 @@ def test_standstill_warp_is_removed():
     assert np.abs(gain @ plane).max() < 1e-6 * np.abs(gain).max()
 
 
+def test_an_unknown_first_standstill_warp_widens_the_static_loads_by_its_spread():
+    """An on-car height record does not reach under the car at the first stop: its warp is not
+    removed, and the static loads' uncertainty grows by the warp's spread over the road the
+    drive did measure. Road made here (random-phase sum of waves, not pipeline.synth): the
+    warp of cars parked at random places on it lies within 1.96 of those sd 90-99 % of the
+    time."""
+    from pipeline.identification.core import warp_spread
+
+    rng = np.random.default_rng(21)
+    x = np.arange(0.0, 3000.0, 0.05)
+    waves = 1.0 / rng.uniform(0.5, 60.0, 300)  # cycles/m
+    amplitude = 2e-3 * (waves / 0.1) ** -1.0 * rng.rayleigh(1.0, waves.size) / 20
+    tracks = [
+        (
+            amplitude
+            * np.cos(2 * np.pi * np.outer(x, waves) + rng.uniform(0, 2 * np.pi, waves.size))
+        ).sum(axis=1)
+        for _ in range(2)
+    ]
+    measured = x < 2000.0  # the drive measured the first 2 km
+    n = 4000
+    data = DriveData(
+        time_s=np.arange(n) * 0.01,
+        speed_mps=np.full(n, 10.0),
+        road_distance_m=np.linspace(10.0, 1990.0, n),
+        load_N=np.zeros((n, 4)),
+        load_sd_N=None,
+        profile_distance_m=x[measured],
+        left_height_m=tracks[0][measured],
+        right_height_m=tracks[1][measured],
+        sections=pd.DataFrame(),
+    )
+    gain = frequency_response(NOMINAL, np.zeros(1))[0].real
+    sd = warp_spread(data, NOMINAL, "point", gain)
+    assert np.all(sd > 5.0)  # tens of newtons on this road
+    # cars parked where the drive did not measure (the last km)
+    parked = DriveData(
+        **{**dataclasses.asdict(data), "road_distance_m": rng.uniform(2010, 2990, 500)}
+    )
+    parked = dataclasses.replace(
+        parked, profile_distance_m=x, left_height_m=tracks[0], right_height_m=tracks[1]
+    )
+    from pipeline.identification.core import effective_heights
+
+    warp = effective_heights(parked, NOMINAL, "point", np.arange(500)) @ gain.T
+    inside = np.abs(warp) <= 1.96 * sd
+    assert 0.88 <= inside.mean() <= 0.995, inside.mean(axis=0)
+    # flat_road_loads widens only a first standstill that is not usable
+    time = np.arange(2000) * 0.01
+    speed = np.where((time < 5) | (time > 15), 0.0, 10.0)
+    loads = np.tile(NOMINAL.static_wheel_load_N, (2000, 1)) + rng.normal(0, 2.0, (2000, 4))
+    static = static_loads(time, speed, loads)
+    heights = np.zeros((2, 4))
+    kept = flat_road_loads(static, gain, heights, np.array([True, True]), sd)
+    widened = flat_road_loads(static, gain, heights, np.array([False, True]), sd)
+    np.testing.assert_allclose(kept.wheel_load_sd_N, static.wheel_load_sd_N)
+    np.testing.assert_allclose(widened.wheel_load_sd_N, np.hypot(static.wheel_load_sd_N, sd))
+
+
 def test_static_loads_are_the_first_standstills_not_the_braked_ones():
     """After braking a gauge with hysteresis stands on a branch (the front coming down, the
     rear going up): the last standstill's loads are off by tens of newtons, the first
@@ -439,54 +498,37 @@ def test_estimates_are_dataclass_complete(synthetic_b):
     }
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(("road_class", "source", "seed"), [("B", "survey", 1), ("C", "survey", 4)])
-def test_full_chain_identification(tmp_path, road_class, source, seed):
-    """ingest ... segment -> identify on a 10 km synthetic drive: the data chain's own errors
-    (gauges, hysteresis, smoothing, survey noise, the distance map) included."""
-    import shutil
-
-    import yaml
-
-    from pipeline.config import load_config
-    from pipeline.fleet.executor import run_stage
-    from pipeline.io.raw_writer import write_raw_drive
-    from pipeline.paths import Paths
-    from pipeline.stages.identify import identify_drive
-    from pipeline.synth.drive import DriveSpec, synthesize_drive
-
-    for folder in ("vehicles", "calibration"):
-        shutil.copytree(ROOT / "raw" / folder, tmp_path / "raw" / folder)
-    params = yaml.safe_load((ROOT / "params.yaml").read_text())
-    params["drives"] = ["truth"]
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    paths = Paths.at(tmp_path)
-    spec = DriveSpec(
-        drive_id="truth",
-        road_class=road_class,
-        seed=seed,
-        road_source=source,
-        survey_offset_m=12.5,
+@pytest.mark.slow  # four short drives through the whole chain: ~40 s under xdist
+def test_whole_chain_on_four_drives_meets_the_limits_and_covers_the_truth():
+    """synth -> ingest -> calibrate -> loads -> smooth -> segment -> identify, in process, on
+    one drive of each road class (B, C) and road record (survey, on-car): the data chain's own
+    errors (gauges and their hysteresis, drift, smoothing, survey noise, the distance map)
+    included. The bench case ``identify_chain`` runs the same on 24 longer drives."""
+    from pipeline.bench.case_identify_chain import (
+        DLC_LIMIT,
+        chain_specs,
+        limit_of,
+        run_chain_drive,
+        summarise,
     )
-    drive = synthesize_drive(spec, NOMINAL)
-    write_raw_drive(paths, drive)
-    config = load_config(paths.params)
-    for stage in ("ingest", "calibrate", "loads", "smooth", "segment"):
-        run_stage(stage, config, paths)
-    result = identify_drive(config, paths, "truth")
-    car = drive.truth.vehicle
-    assert abs(result.static.total_mass_kg / car.total_mass_kg - 1) < 0.01
-    assert np.abs(result.static.wheel_load_N / drive.truth.static_load_N - 1).max() < 0.01
-    for name, e in result.estimates.items():
-        if e.identifiable and e.source == "dynamic":
-            error = e.value / get_value(car, name) - 1
-            if "stiffness" in name:
-                assert abs(error) < 0.05, (name, error)
-            if "suspension_damping" in name:
-                assert abs(error) < 0.10, (name, error)
-    validation = result.validation
-    assert (validation["identified_dlc_relative_error"] < 0.05).all()
-    assert validation["identified_nrmse"].mean() <= 0.5 * validation["nominal_nrmse"].mean()
+
+    drives = [run_chain_drive(spec) for spec in chain_specs(4, section_length_m=400.0)]
+    for d in drives:
+        for name, error in d.errors.items():
+            limit = limit_of(name)
+            if limit is not None:
+                assert abs(error) <= limit, (d.drive_id, d.road_source, name, error)
+        # no parameter silently dropped on a drive that carries them all
+        assert not d.not_identifiable, (d.drive_id, d.not_identifiable)
+        # held out: the identified car as close to the measured DLC as the truth car is
+        for key, error in d.dlc_error.items():
+            assert error <= max(DLC_LIMIT, d.dlc_error_truth[key] + 0.01), (d.drive_id, key)
+        # at the floor the measurement's own errors leave, and well below the file car
+        assert d.nrmse_identified <= 1.05 * d.nrmse_truth, d.drive_id
+        assert d.nrmse_identified < d.nrmse_nominal, d.drive_id
+    summary = summarise(drives)
+    # 4 drives x 17 intervals: 95 % intervals miss about 3; 8 misses is p < 0.01
+    assert summary["coverage_overall"] >= 0.88, summary["coverage_overall"]
 
 
 def test_too_little_driving_estimates_nothing_dynamic():

@@ -260,6 +260,45 @@ def _pick_sections(sections: pd.DataFrame, speeds) -> tuple[list[int], list[int]
     return train, held, why
 
 
+def capped_rows(
+    rows_by_section: dict[int, np.ndarray],
+    speed_by_section: dict[int, float],
+    max_samples: int,
+) -> dict[int, np.ndarray]:
+    """The training rows cut to at most ``max_samples`` in all (0: no cap).
+
+    The budget is shared equally by the speed classes, and within a class equally by its
+    sections (water-filling: a section shorter than its share keeps all its rows and leaves
+    the rest to the others); a cut section keeps the middle stretch of its rows (its ends are
+    nearest the speed changes). The parameters' information grows with the driving time while
+    their error floor (the jackknife's between-stretch scatter, the load gain nuisance) does
+    not, so beyond a point more rows cost time and buy nothing.
+    """
+    total = sum(len(r) for r in rows_by_section.values())
+    if max_samples <= 0 or total <= max_samples:
+        return rows_by_section
+    classes: dict[float, list[int]] = {}
+    for sid in rows_by_section:
+        classes.setdefault(round(float(speed_by_section[sid]), 6), []).append(sid)
+    keep: dict[int, int] = {}
+    for n_class, sids in enumerate(
+        sorted(classes.values(), key=lambda ids: sum(len(rows_by_section[i]) for i in ids))
+    ):
+        used = sum(keep.values())
+        budget = (max_samples - used) // (len(classes) - n_class)
+        for n_sec, sid in enumerate(sorted(sids, key=lambda i: len(rows_by_section[i]))):
+            share = (budget - sum(keep.get(i, 0) for i in sids)) // (len(sids) - n_sec)
+            keep[sid] = min(len(rows_by_section[sid]), share)
+    out = {}
+    for sid, rows in rows_by_section.items():
+        n = keep[sid]
+        if n <= 0:
+            continue
+        start = (len(rows) - n) // 2
+        out[sid] = rows[start : start + n]
+    return out
+
+
 def _spectra(data, vehicle, tyre_model, rows_by_section, band) -> list[freq.SectionSpectra]:
     fs = 1.0 / float(np.median(np.diff(data.time_s)))
     out = []
@@ -568,6 +607,23 @@ def identify(
         )
         return _statics_only(data, vehicle, static, reference, train, held, settings, reason)
 
+    if settings.max_train_s > 0:
+        speeds = dict(
+            zip(
+                data.sections["section_id"].astype(int),
+                data.sections["nominal_speed_kmh"].astype(float),
+                strict=True,
+            )
+        )
+        capped = capped_rows(rows, speeds, round(settings.max_train_s / dt))
+        kept_s = dt * sum(len(r) for r in capped.values())
+        if kept_s < train_s:
+            notes.append(
+                f"training data capped at {kept_s:.0f} s of {train_s:.0f} s "
+                "(identification.max_train_s), shared by the speed classes"
+            )
+        rows = capped
+
     # 2. contact model by likelihood, all dynamic parameters free
     reasons: dict[str, str] = {}
     free = DYNAMIC_NAMES
@@ -691,7 +747,13 @@ def identify(
     # profile's end heights held there are a guess, and removing the warp they give was worse
     # than leaving it (synthetic class C on-car drive: largest wheel error 0.49 % against
     # 0.26 %)
-    static = flat_road_loads(static, gain, heights, usable)
+    static = flat_road_loads(
+        static,
+        gain,
+        heights,
+        usable,
+        unknown_warp_sd_N=None if usable[0] else warp_spread(data, identified, tyre_model, gain),
+    )
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
@@ -750,6 +812,31 @@ def identify(
         method=settings.method,
         notes=tuple(notes),
     )
+
+
+def warp_spread(
+    data: DriveData,
+    vehicle: VehicleParameters,
+    tyre_model: str,
+    static_gain: np.ndarray,
+    n_positions: int = 400,
+) -> np.ndarray:
+    """Standard deviation of the static warp load per wheel over the measured road, N (4,).
+
+    The car is placed at ``n_positions`` even positions along the drive where the road under
+    all four wheels was measured and ``H(0) w`` taken at each: the size of the warp of a
+    standstill whose road is unknown (an on-car record at the first stop), from the road the
+    same drive did measure.
+    """
+    x = np.asarray(data.road_distance_m, dtype=float)
+    lo, hi = float(np.nanmin(x)) + vehicle.wheelbase_m, float(np.nanmax(x))
+    if not hi > lo:
+        return np.zeros(len(WHEELS))
+    positions = np.linspace(lo, hi, n_positions)
+    placed = replace(data, road_distance_m=positions)
+    heights = effective_heights(placed, vehicle, tyre_model, np.arange(n_positions))
+    warp = heights @ np.asarray(static_gain, dtype=float).T
+    return warp.std(axis=0, ddof=1)
 
 
 def _statics_only(data, vehicle, static, reference, train, held, settings, reason):

@@ -32,7 +32,10 @@ class IdentificationSettings:
     ``load_gain_sd``: the relative standard uncertainty of each wheel's measured dynamic load
     gain (a gauge's hysteresis and nonlinearity under small fast load cycles: 0.03-2 % on the
     synthetic chain's gauges), propagated into the dynamic parameters' covariance as a
-    nuisance (0: none); the static loads are not affected.
+    nuisance (0: none); the static loads are not affected. ``max_train_s``: at most this
+    much of the training sections is fitted (shared by the speed classes, the middle of each
+    section kept; 0: all of it): beyond it the intervals are set by the error floor (the
+    jackknife, the gain nuisance), not by the amount of data.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -48,3 +51,4 @@ class IdentificationSettings:
     jackknife_blocks: int = 8
     min_block_s: float = 10.0
     load_gain_sd: float = 0.01
+    max_train_s: float = 120.0

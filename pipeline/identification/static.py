@@ -136,6 +136,7 @@ def flat_road_loads(
     static_gain: np.ndarray,
     run_height_m: np.ndarray,
     usable: np.ndarray | None = None,
+    unknown_warp_sd_N: np.ndarray | None = None,
 ) -> StaticLoads:
     """The static loads the car would have on a flat road.
 
@@ -156,6 +157,10 @@ def flat_road_loads(
         Standstills whose road heights are all measured (an on-car height record does not
         reach under the rear wheels at the start); the warp of the others is not removed
         (default: all are usable).
+    unknown_warp_sd_N : ndarray, shape (4,), optional
+        The spread of the warp over the measured road (the car placed along it): where the
+        first standstill's warp is not removed, it is an unknown of that size, added to the
+        static loads' standard uncertainty in quadrature.
     """
     if static.run_load_N is None or not len(static.runs):
         return static
@@ -165,9 +170,12 @@ def flat_road_loads(
     flat = static.run_load_N - warp
     value = flat[0].copy()
     correction = static.wheel_load_N - value
+    sd = np.asarray(static.wheel_load_sd_N, dtype=float)
+    if unknown_warp_sd_N is not None and usable is not None and not bool(usable[0]):
+        sd = np.hypot(sd, np.asarray(unknown_warp_sd_N, dtype=float))
     return StaticLoads(
         value,
-        static.wheel_load_sd_N,
+        sd,
         static.n_runs,
         static.n_samples,
         static.runs,
