@@ -70,6 +70,7 @@ def test_cases_of_the_command_are_the_runners():
         "kalman",
         "end_to_end",
         "identify",
+        "identify_chain",
         "road_estimate",
         "fleet",
     }

@@ -259,14 +259,21 @@ def summarise(drives: list[ChainDrive]) -> dict:
     }
 
 
+#: Section length per speed class of the bench drives, m.
+SECTION_LENGTH_M = 800.0
+
+
 def run(repeats: int = 1, quick: bool = False, n_drives: int = 24) -> dict:
     """Run the chain on ``n_drives`` drives (``quick``: 4); ``repeats`` is not used (each
     drive runs once: the figures are errors and coverage, not times)."""
     del repeats
-    n = 4 if quick else n_drives
-    specs = chain_specs(n, section_length_m=800.0)
-    drives = [run_chain_drive(spec) for spec in specs]
-    out = {"case": "identify_chain", "section_length_m": 800.0, **summarise(drives)}
+    specs = chain_specs(4 if quick else n_drives, section_length_m=SECTION_LENGTH_M)
+    return payload([run_chain_drive(spec) for spec in specs])
+
+
+def payload(drives: list[ChainDrive]) -> dict:
+    """The case's ``bench.json`` entry: :func:`summarise` and one line per drive."""
+    out = {"case": "identify_chain", "section_length_m": SECTION_LENGTH_M, **summarise(drives)}
     out["drives"] = [
         {
             "drive_id": d.drive_id,
@@ -274,9 +281,13 @@ def run(repeats: int = 1, quick: bool = False, n_drives: int = 24) -> dict:
             "road_source": d.road_source,
             "seed": d.seed,
             "tyre_model": d.tyre_model,
-            "worst": max(((n, e) for n, e in d.errors.items()), key=lambda item: abs(item[1]))[0],
+            "worst": max(d.errors.items(), key=lambda item: abs(item[1]))[0],
+            "worst_error": max(d.errors.values(), key=abs),
             "missed": sorted(n for n, c in d.covered.items() if not c),
             "heldout_dlc_error_max": max(d.dlc_error.values()) if d.dlc_error else None,
+            "heldout_dlc_error_truth_car_max": (
+                max(d.dlc_error_truth.values()) if d.dlc_error_truth else None
+            ),
             "nrmse_identified": d.nrmse_identified,
             "nrmse_nominal": d.nrmse_nominal,
             "nrmse_truth_car": d.nrmse_truth,
