@@ -260,6 +260,21 @@ def test_an_unknown_first_standstill_warp_widens_the_static_loads_by_its_spread(
     np.testing.assert_allclose(widened.wheel_load_sd_N, np.hypot(static.wheel_load_sd_N, sd))
 
 
+def test_a_correlated_pair_is_not_identifiable_only_where_it_is_loose():
+    from pipeline.identification.core import worst_offender
+
+    settings = IdentificationSettings()
+    names = ("a", "b", "c")
+    corr = np.array([[1.0, 0.97, 0.0], [0.97, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    tight = np.array([0.006, 0.007, 0.01])  # relative sd: both determined to < 1 %
+    assert worst_offender(names, corr * np.outer(tight, tight), settings) is None
+    loose = np.array([0.03, 0.04, 0.01])  # 95 % intervals of +-6 and +-8 %
+    name, why = worst_offender(names, corr * np.outer(loose, loose), settings)
+    assert name == "b" and "correlation 0.970 with a" in why
+    flat = np.array([0.006, 0.2, 0.01])  # a flat likelihood wins first
+    assert worst_offender(names, np.diag(flat**2), settings)[0] == "b"
+
+
 def test_static_loads_are_the_first_standstills_not_the_braked_ones():
     """After braking a gauge with hysteresis stands on a branch (the front coming down, the
     rear going up): the last standstill's loads are off by tens of newtons, the first

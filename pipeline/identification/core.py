@@ -329,13 +329,20 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return corr
 
 
+#: Share of ``max_relative_sd`` below which a correlated pair is determined all the same.
+CORRELATED_SD_SHARE = 0.25
+
+
 def worst_offender(
     names: tuple[str, ...], cov: np.ndarray, settings: IdentificationSettings
 ) -> tuple[str, str] | None:
     """The parameter to fix next and why, or None when every free one is identifiable.
 
     The largest relative standard error beyond ``max_relative_sd`` first; otherwise, of the
-    most correlated pair beyond ``max_correlation``, the one with the larger standard error.
+    most correlated pair beyond ``max_correlation``, the one with the larger standard error
+    (a pair counts only where one of them has a relative standard error beyond
+    :data:`CORRELATED_SD_SHARE` of ``max_relative_sd``: a tight pair is determined, however
+    correlated).
     """
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # of log ratios: relative
     if not np.all(np.isfinite(sd)):
@@ -346,6 +353,11 @@ def worst_offender(
         return names[j], f"relative standard error {sd[j]:.2f} > {settings.max_relative_sd:g}"
     corr = np.abs(_correlation(cov))
     np.fill_diagonal(corr, 0.0)
+    # a correlated pair whose members are both determined to a few per cent is not a
+    # near-singular one (synthetic class C drive: front and rear tyre stiffness at 0.958 with
+    # 0.6 % standard errors; fixing one at its file value biased the others up to 9 %)
+    loose = sd > CORRELATED_SD_SHARE * settings.max_relative_sd
+    corr[~(loose[:, None] | loose[None, :])] = 0.0
     if corr.size and corr.max() > settings.max_correlation:
         i, k = np.unravel_index(int(np.argmax(corr)), corr.shape)
         drop = i if sd[i] >= sd[k] else k
