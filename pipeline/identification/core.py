@@ -260,6 +260,45 @@ def _pick_sections(sections: pd.DataFrame, speeds) -> tuple[list[int], list[int]
     return train, held, why
 
 
+def capped_rows(
+    rows_by_section: dict[int, np.ndarray],
+    speed_by_section: dict[int, float],
+    max_samples: int,
+) -> dict[int, np.ndarray]:
+    """The training rows cut to at most ``max_samples`` in all (0: no cap).
+
+    The budget is shared equally by the speed classes, and within a class equally by its
+    sections (water-filling: a section shorter than its share keeps all its rows and leaves
+    the rest to the others); a cut section keeps the middle stretch of its rows (its ends are
+    nearest the speed changes). The parameters' information grows with the driving time while
+    their error floor (the jackknife's between-stretch scatter, the load gain nuisance) does
+    not, so beyond a point more rows cost time and buy nothing.
+    """
+    total = sum(len(r) for r in rows_by_section.values())
+    if max_samples <= 0 or total <= max_samples:
+        return rows_by_section
+    classes: dict[float, list[int]] = {}
+    for sid in rows_by_section:
+        classes.setdefault(round(float(speed_by_section[sid]), 6), []).append(sid)
+    keep: dict[int, int] = {}
+    for n_class, sids in enumerate(
+        sorted(classes.values(), key=lambda ids: sum(len(rows_by_section[i]) for i in ids))
+    ):
+        used = sum(keep.values())
+        budget = (max_samples - used) // (len(classes) - n_class)
+        for n_sec, sid in enumerate(sorted(sids, key=lambda i: len(rows_by_section[i]))):
+            share = (budget - sum(keep.get(i, 0) for i in sids)) // (len(sids) - n_sec)
+            keep[sid] = min(len(rows_by_section[sid]), share)
+    out = {}
+    for sid, rows in rows_by_section.items():
+        n = keep[sid]
+        if n <= 0:
+            continue
+        start = (len(rows) - n) // 2
+        out[sid] = rows[start : start + n]
+    return out
+
+
 def _spectra(data, vehicle, tyre_model, rows_by_section, band) -> list[freq.SectionSpectra]:
     fs = 1.0 / float(np.median(np.diff(data.time_s)))
     out = []
@@ -290,13 +329,20 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return corr
 
 
+#: Share of ``max_relative_sd`` below which a correlated pair is determined all the same.
+CORRELATED_SD_SHARE = 0.25
+
+
 def worst_offender(
     names: tuple[str, ...], cov: np.ndarray, settings: IdentificationSettings
 ) -> tuple[str, str] | None:
     """The parameter to fix next and why, or None when every free one is identifiable.
 
     The largest relative standard error beyond ``max_relative_sd`` first; otherwise, of the
-    most correlated pair beyond ``max_correlation``, the one with the larger standard error.
+    most correlated pair beyond ``max_correlation``, the one with the larger standard error
+    (a pair counts only where one of them has a relative standard error beyond
+    :data:`CORRELATED_SD_SHARE` of ``max_relative_sd``: a tight pair is determined, however
+    correlated).
     """
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # of log ratios: relative
     if not np.all(np.isfinite(sd)):
@@ -307,6 +353,11 @@ def worst_offender(
         return names[j], f"relative standard error {sd[j]:.2f} > {settings.max_relative_sd:g}"
     corr = np.abs(_correlation(cov))
     np.fill_diagonal(corr, 0.0)
+    # a correlated pair whose members are both determined to a few per cent is not a
+    # near-singular one (synthetic class C drive: front and rear tyre stiffness at 0.958 with
+    # 0.6 % standard errors; fixing one at its file value biased the others up to 9 %)
+    loose = sd > CORRELATED_SD_SHARE * settings.max_relative_sd
+    corr[~(loose[:, None] | loose[None, :])] = 0.0
     if corr.size and corr.max() > settings.max_correlation:
         i, k = np.unravel_index(int(np.argmax(corr)), corr.shape)
         drop = i if sd[i] >= sd[k] else k
@@ -568,6 +619,23 @@ def identify(
         )
         return _statics_only(data, vehicle, static, reference, train, held, settings, reason)
 
+    if settings.max_train_s > 0:
+        speeds = dict(
+            zip(
+                data.sections["section_id"].astype(int),
+                data.sections["nominal_speed_kmh"].astype(float),
+                strict=True,
+            )
+        )
+        capped = capped_rows(rows, speeds, round(settings.max_train_s / dt))
+        kept_s = dt * sum(len(r) for r in capped.values())
+        if kept_s < train_s:
+            notes.append(
+                f"training data capped at {kept_s:.0f} s of {train_s:.0f} s "
+                "(identification.max_train_s), shared by the speed classes"
+            )
+        rows = capped
+
     # 2. contact model by likelihood, all dynamic parameters free
     reasons: dict[str, str] = {}
     free = DYNAMIC_NAMES
@@ -691,7 +759,13 @@ def identify(
     # profile's end heights held there are a guess, and removing the warp they give was worse
     # than leaving it (synthetic class C on-car drive: largest wheel error 0.49 % against
     # 0.26 %)
-    static = flat_road_loads(static, gain, heights, usable)
+    static = flat_road_loads(
+        static,
+        gain,
+        heights,
+        usable,
+        unknown_warp_sd_N=None if usable[0] else warp_spread(data, identified, tyre_model, gain),
+    )
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
@@ -750,6 +824,31 @@ def identify(
         method=settings.method,
         notes=tuple(notes),
     )
+
+
+def warp_spread(
+    data: DriveData,
+    vehicle: VehicleParameters,
+    tyre_model: str,
+    static_gain: np.ndarray,
+    n_positions: int = 400,
+) -> np.ndarray:
+    """Standard deviation of the static warp load per wheel over the measured road, N (4,).
+
+    The car is placed at ``n_positions`` even positions along the drive where the road under
+    all four wheels was measured and ``H(0) w`` taken at each: the size of the warp of a
+    standstill whose road is unknown (an on-car record at the first stop), from the road the
+    same drive did measure.
+    """
+    x = np.asarray(data.road_distance_m, dtype=float)
+    lo, hi = float(np.nanmin(x)) + vehicle.wheelbase_m, float(np.nanmax(x))
+    if not hi > lo:
+        return np.zeros(len(WHEELS))
+    positions = np.linspace(lo, hi, n_positions)
+    placed = replace(data, road_distance_m=positions)
+    heights = effective_heights(placed, vehicle, tyre_model, np.arange(n_positions))
+    warp = heights @ np.asarray(static_gain, dtype=float).T
+    return warp.std(axis=0, ddof=1)
 
 
 def _statics_only(data, vehicle, static, reference, train, held, settings, reason):
