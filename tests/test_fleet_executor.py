@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -78,6 +79,14 @@ def _run_fleet(root: Path, workers: int = 1, scheduler: str | None = None):
     return run_tasks(config, paths, tasks, workers=workers, scheduler=scheduler)
 
 
+def _git(root: Path, *args: str) -> str:
+    identity = ("-c", "user.name=test", "-c", "user.email=test@example.com")
+    done = subprocess.run(
+        ["git", "-C", str(root), *identity, *args], capture_output=True, text=True, check=True
+    )
+    return done.stdout.strip()
+
+
 def _rewrite_drive(root: Path, drive_id: str, seed: int) -> None:
     """A new recording of one drive: same spec, other seed."""
     paths = Paths.at(root)
@@ -103,6 +112,10 @@ def fleet_raw(tmp_path_factory) -> Path:
         Paths.at(root), N_DRIVES, n_vehicles=2, section_length_m=SECTION_M
     )
     _params(root, [s.drive_id for s in specs])
+    # a git checkout: every copy's pages name its commit (the S3 test's driver is a clone)
+    _git(root, "init", "-q")
+    _git(root, "add", "-A")
+    _git(root, "commit", "-q", "-m", "a synthetic fleet")
     return root
 
 
@@ -150,6 +163,9 @@ def s3_store(monkeypatch):
     server = server_module.ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
     server.start()
     options = (("endpoint_url", f"http://127.0.0.1:{port}"),)
+    # moto keeps its buckets in this process across servers: start from none
+    reset = urllib.request.Request(f"{options[0][1]}/moto-api/reset", method="POST")
+    urllib.request.urlopen(reset, timeout=30).close()
     fs, _ = remote.filesystem("s3://fleet", dict(options))
     fs.mkdir("fleet")
     yield "s3://fleet/repo", options
@@ -158,9 +174,10 @@ def s3_store(monkeypatch):
 
 @pytest.mark.slow  # the serial fleet run (~30 s) and one more
 def test_dask_workers_without_the_repository_write_the_serial_bytes_to_s3_and_retry_a_kill(
-    serial, tmp_path, monkeypatch, s3_store
+    serial, fleet_raw, tmp_path, monkeypatch, s3_store
 ):
-    """Workers in empty folders of their own, inputs and outputs in S3: the serial bytes."""
+    """Workers in empty folders of their own, inputs and outputs in S3: the serial bytes, the
+    drive pages naming the driver's commit (their scratch folders are no checkout)."""
     distributed = pytest.importorskip("distributed")
     import dask
 
@@ -178,12 +195,13 @@ def test_dask_workers_without_the_repository_write_the_serial_bytes_to_s3_and_re
         and not name.startswith("raw/calibration")
     ]
     remote.upload(fs, root, kept, serial)
-    # the driver: params, vehicles and calibration sessions; no drive, no output
+    # the driver: a sparse clone of the fleet's repository with params, vehicles and
+    # calibration sessions; no drive, no output
     driver = tmp_path / "driver"
-    (driver / "raw").mkdir(parents=True)
-    shutil.copy(serial / "params.yaml", driver / "params.yaml")
-    for folder in ("vehicles", "calibration"):
-        shutil.copytree(serial / "raw" / folder, driver / "raw" / folder)
+    subprocess.run(["git", "clone", "-q", "--sparse", str(fleet_raw), str(driver)], check=True)
+    _git(driver, "sparse-checkout", "add", "raw/vehicles", "raw/calibration")
+    commit = _git(driver, "rev-parse", "HEAD")
+    assert commit == _git(serial, "rev-parse", "HEAD")
     paths = Paths.at(driver)
     config = load_config(paths.params)
     drives = config.drives
@@ -226,9 +244,94 @@ def test_dask_workers_without_the_repository_write_the_serial_bytes_to_s3_and_re
     remote.pull_outputs(paths, url, drives, dict(options))
     expected = _hashes(serial)
     assert _hashes(driver) == expected
+    for drive in drives:
+        page = (driver / "reports" / "drives" / drive / "index.html").read_text()
+        assert f"from commit {commit[:12]}," in page and f">{commit}</td>" in page
+        assert "not a git checkout" not in page and "uncommitted changes)" not in page
     assert remote.drive_outputs_remote(fs, root, drives[0]) == remote.drive_outputs_local(
         paths, drives[0]
     )
+
+
+#: This checkout's files that make a repository copy a DVC project like this one (no inputs,
+#: no outputs): the code the stages' deps name, the stage graph, DVC's config and ignores.
+DVC_PROJECT_FILES = (
+    "dvc.yaml",
+    ".dvcignore",
+    ".dvc/config",
+    ".dvc/.gitignore",
+    "processed/.gitignore",
+    "processed/quality/.gitignore",
+    "reports/.gitignore",
+)
+
+
+def _dvc(root: Path, *args: str, **env: str) -> str:
+    """``dvc ARGS`` in ``root`` (its stages would run this Python); stdout and stderr."""
+    path = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+    done = subprocess.run(
+        [sys.executable, "-m", "dvc", *args],
+        cwd=root,
+        env={**os.environ, "DVC_NO_ANALYTICS": "1", "PATH": path, **env},
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, f"dvc {' '.join(args)}:\n{done.stdout}{done.stderr}"
+    return done.stdout + done.stderr
+
+
+@pytest.mark.slow  # on the serial fleet's outputs: dvc commit, push, clone, pull, repro (~25 s)
+def test_a_fresh_clone_dvc_pulls_the_outputs_from_s3_and_repro_has_nothing_to_do(
+    serial, tmp_path, s3_store
+):
+    """The DVC remote on S3 (README "Sharing the outputs: a DVC remote"): the repository's
+    outputs pushed, a colleague's fresh clone pulls them byte for byte and its ``dvc status``
+    and ``dvc repro`` find nothing to do. The endpoint of the local server is set as a
+    non-AWS store's would be, never committed: ``dvc remote modify --local`` where the outputs
+    are pushed, ``AWS_ENDPOINT_URL`` in the clone."""
+    pytest.importorskip("dvc_s3")
+    from pipeline.stages import fleet as fleet_stage
+    from pipeline.stages import report as report_stage
+
+    url, options = s3_store
+    endpoint = dict(options)["endpoint_url"]
+    # a repository with every output: the serial fleet's inputs, params and per-drive outputs,
+    # its calibration and fleet pages, this checkout's code and DVC files; dvc.lock recorded
+    repo = tmp_path / "repo"
+    shutil.copytree(serial, repo, ignore=shutil.ignore_patterns(".git"))
+    shutil.copytree(ROOT / "pipeline", repo / "pipeline", ignore=shutil.ignore_patterns("__py*"))
+    for name in DVC_PROJECT_FILES:
+        (repo / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / name, repo / name)
+    paths = Paths.at(repo)
+    config = load_config(paths.params)
+    report_stage.finish(config, paths)
+    fleet_stage.run(config, paths, config.drives)
+    _git(repo, "init", "-q")
+    _dvc(repo, "remote", "add", "--default", "store", "s3://fleet/dvc")
+    _dvc(repo, "remote", "modify", "--local", "store", "endpointurl", endpoint)
+    _dvc(repo, "commit", "--force")
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-q", "-m", "the fleet with its outputs")
+    committed = _git(repo, "show", "HEAD:.dvc/config")
+    assert "s3://fleet/dvc" in committed and endpoint not in committed
+    assert "testing" not in committed and ".dvc/config.local" not in _git(repo, "ls-files")
+    pushed = _dvc(repo, "push")
+    fs, _ = remote.filesystem(url, dict(options))
+    assert fs.find("fleet/dvc") and "pushed" in pushed, pushed
+
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(repo), str(clone)], check=True)
+    assert not (clone / "processed" / "signals").exists()  # git holds no cached output
+    _dvc(clone, "pull", AWS_ENDPOINT_URL=endpoint)
+    assert "Data and pipelines are up to date." in _dvc(clone, "status")
+    repro = _dvc(clone, "repro")
+    assert "Running stage" not in repro and "Data and pipelines are up to date." in repro, repro
+    expected = _hashes(repo)
+    assert len(expected) > N_DRIVES * 15 and any("/.manifest/" in n for n in expected)
+    assert any(n.startswith("reports/fleet/") for n in expected)
+    assert _hashes(clone) == expected
 
 
 @pytest.mark.slow  # the serial fleet run (~30 s) and one more

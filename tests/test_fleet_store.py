@@ -91,3 +91,46 @@ def test_push_then_pull_copies_inputs_up_and_outputs_down_and_drops_stale_ones(t
 def test_a_url_without_a_backend_is_one_clear_error():
     with pytest.raises(InputError, match="--store"):
         remote.filesystem("nosuchprotocol://bucket/x")
+
+
+def test_a_store_task_names_the_given_commit_and_only_inside_its_own_thread(tmp_path, monkeypatch):
+    """The scratch folder is no checkout: the pages' provenance names the commit the driver
+    passed, for that task only (two threads of one worker keep theirs)."""
+    import threading
+
+    from pipeline.fleet import executor
+    from pipeline.fleet.executor import DriveOutcome, DriveTask
+    from pipeline.report import provenance
+
+    url = (tmp_path / "store").as_uri()
+    fs, root = remote.filesystem(url)
+    fs.makedirs(f"{root}/raw/drives/d1", exist_ok=True)
+    seen: dict[str, tuple] = {}
+    started = threading.Barrier(2, timeout=10)
+
+    def fake_run(config, paths, task, in_worker=True):
+        started.wait()  # both tasks inside their block at once
+        made = provenance.collect(paths.root, paths.params, [])
+        seen[task.drive_id] = (made.git_commit, made.git_dirty, paths.root.name)
+        return DriveOutcome(task.drive_id, "ok")
+
+    monkeypatch.setattr(executor, "run_drive_task", fake_run)
+    sources = {"d1": ("a" * 40, False), "d2": ("b" * 40, True)}
+    threads = [
+        threading.Thread(
+            target=remote.run_store_task,
+            args=(None, url, None, DriveTask(d, ()), True),
+            kwargs={"source": source},
+        )
+        for d, source in sources.items()
+    ]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert {d: v[:2] for d, v in seen.items()} == sources
+    assert all(v[2].startswith(f"fleet-{d}-") for d, v in seen.items())  # scratch folders
+    # outside a task: the folder's own state, here none
+    assert provenance.collect(tmp_path, tmp_path / "params.yaml", []).git_commit == (
+        "not a git checkout"
+    )

@@ -186,6 +186,10 @@ class Store:
     #: the driver's params.yaml bytes, written into each worker's scratch repository (the
     #: pages' provenance hashes it); filled in by :func:`run_tasks`
     params: bytes = b""
+    #: the driver's git commit and uncommitted-changes flag, for the provenance of the pages
+    #: the workers make (their scratch folders are no checkout); filled in by :func:`run_tasks`
+    git_commit: str = ""
+    git_dirty: bool | None = None
 
     def storage_options(self) -> dict:
         return dict(self.options)
@@ -225,7 +229,13 @@ def work(
     from pipeline.fleet.remote import run_store_task
 
     return run_store_task(
-        config, store.url, store.storage_options(), task, in_worker, params=store.params
+        config,
+        store.url,
+        store.storage_options(),
+        task,
+        in_worker,
+        params=store.params,
+        source=(store.git_commit or None, store.git_dirty),
     )
 
 
@@ -278,6 +288,12 @@ def run_tasks(
         raise InputError("fleet", "workers", "an integer >= 1", repr(workers))
     if store is not None and not store.params and paths.params.is_file():
         store = replace(store, params=paths.params.read_bytes())
+    if store is not None and not store.git_commit:
+        from pipeline.report.provenance import git_state
+
+        commit, dirty = git_state(paths.root)
+        if commit:
+            store = replace(store, git_commit=commit, git_dirty=dirty)
     if scheduler:
         return _run_dask(config, paths, tasks, scheduler, retries, store)
     if workers == 1 or len(tasks) <= 1:

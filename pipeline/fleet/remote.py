@@ -232,13 +232,16 @@ def run_store_task(
     task,
     in_worker: bool = True,
     params: bytes = b"",
+    source: tuple[str | None, bool | None] = (None, None),
 ):
     """Run one :class:`~pipeline.fleet.executor.DriveTask` against the store (see the module
     docstring); its :class:`~pipeline.fleet.executor.DriveOutcome`. ``params`` (the driver's
-    params.yaml) is written into the scratch repository for the pages. Never raises for the
-    drive's own errors (they are in the outcome); store errors propagate (the executor
-    retries the drive)."""
+    params.yaml) is written into the scratch repository for the pages; ``source`` (the
+    driver's git commit and uncommitted-changes flag) is what the pages' provenance names, as
+    the scratch folder is no checkout. Never raises for the drive's own errors (they are in
+    the outcome); store errors propagate (the executor retries the drive)."""
     from pipeline.fleet.executor import run_drive_task
+    from pipeline.report.provenance import given_source
 
     fs, root = filesystem(url, storage_options)
     drive = check_id(task.drive_id, "drive id")
@@ -257,7 +260,8 @@ def run_store_task(
             paths.params.write_bytes(params)
         before = drive_outputs_remote(fs, root, drive)
         download(fs, root, [p for p in inputs if fs.exists(_join(root, p))] + before, scratch)
-        outcome = run_drive_task(config, paths, task, in_worker=in_worker)
+        with given_source(*source):
+            outcome = run_drive_task(config, paths, task, in_worker=in_worker)
         if outcome.ran:
             after = drive_outputs_local(paths, drive)
             # manifests last: a worker dying mid-upload leaves no manifest newer than its outputs

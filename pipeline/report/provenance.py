@@ -7,6 +7,8 @@ house style. Nothing is recomputed: the input hashes are those the manifests rec
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import datetime as dt
 import hashlib
 import json
@@ -54,6 +56,40 @@ def _git(root: Path, *args: str) -> str | None:
     return done.stdout.strip() if done.returncode == 0 else None
 
 
+#: (commit, uncommitted changes) of the code a page is made from, given by the caller: a fleet
+#: store worker's scratch folder is no git checkout (or sits in an unrelated one), so the
+#: driver's own git state comes with the task (:func:`pipeline.fleet.remote.run_store_task`).
+#: A context variable, not the environment: two tasks in one multi-threaded worker keep theirs.
+_GIVEN_SOURCE: contextvars.ContextVar[tuple[str | None, bool | None] | None] = (
+    contextvars.ContextVar("given_source", default=None)
+)
+
+
+def git_state(root: Path) -> tuple[str | None, bool | None]:
+    """(HEAD commit, uncommitted changes) of the checkout at ``root``; (None, None) when it is
+    not one (or git is missing)."""
+    commit = _git(root, "rev-parse", "HEAD")
+    # dirty: code, params or raw inputs differ from the commit; what DVC writes (dvc.lock, the
+    # outputs) is not provenance, and a first run rewriting it must not change a page's bytes
+    status = (
+        _git(root, "status", "--porcelain", "--untracked-files=no", "--", ".", *OUTPUT_PATHSPECS)
+        if commit
+        else None
+    )
+    return commit, None if status is None else bool(status)
+
+
+@contextlib.contextmanager
+def given_source(commit: str | None, dirty: bool | None):
+    """Within the block, pages name ``commit`` (and ``dirty``) instead of their folder's git
+    state; a ``commit`` of None changes nothing."""
+    token = _GIVEN_SOURCE.set((commit, dirty) if commit else None)
+    try:
+        yield
+    finally:
+        _GIVEN_SOURCE.reset(token)
+
+
 def generated_at() -> str:
     """The UTC date of today, or of ``SOURCE_DATE_EPOCH`` when set (a reproducible build).
 
@@ -81,14 +117,7 @@ def package_versions() -> dict[str, str]:
 def collect(root: Path, params: Path, manifests: list[Path]) -> Provenance:
     """Provenance of a page made in checkout ``root`` from ``params`` and the outputs whose
     manifests are ``manifests`` (their recorded ``inputs`` and ``outputs`` hashes)."""
-    commit = _git(root, "rev-parse", "HEAD")
-    # dirty: code, params or raw inputs differ from the commit; what DVC writes (dvc.lock, the
-    # outputs) is not provenance, and a first run rewriting it must not change a page's bytes
-    status = (
-        _git(root, "status", "--porcelain", "--untracked-files=no", "--", ".", *OUTPUT_PATHSPECS)
-        if commit
-        else None
-    )
+    commit, dirty = _GIVEN_SOURCE.get() or git_state(root)
     inputs: dict[str, str] = {}
     found = []
     for path in manifests:
@@ -109,7 +138,7 @@ def collect(root: Path, params: Path, manifests: list[Path]) -> Provenance:
     return Provenance(
         generated_at=generated_at(),
         git_commit=commit or "not a git checkout",
-        git_dirty=None if status is None else bool(status),
+        git_dirty=dirty,
         params_sha256=hashlib.sha256(params.read_bytes()).hexdigest() if params.is_file() else "",
         versions=package_versions(),
         inputs=dict(sorted(inputs.items())),
