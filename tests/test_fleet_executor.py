@@ -281,7 +281,7 @@ def _dvc(root: Path, *args: str, **env: str) -> str:
     return done.stdout + done.stderr
 
 
-@pytest.mark.slow  # on the serial fleet's outputs: dvc commit, push, clone, pull, repro (~25 s)
+@pytest.mark.slow  # one drive: pages, dvc commit, push, clone, pull, repro (74 s at load 9)
 def test_a_fresh_clone_dvc_pulls_the_outputs_from_s3_and_repro_has_nothing_to_do(
     serial, tmp_path, s3_store
 ):
@@ -296,10 +296,24 @@ def test_a_fresh_clone_dvc_pulls_the_outputs_from_s3_and_repro_has_nothing_to_do
 
     url, options = s3_store
     endpoint = dict(options)["endpoint_url"]
-    # a repository with every output: the serial fleet's inputs, params and per-drive outputs,
-    # its calibration and fleet pages, this checkout's code and DVC files; dvc.lock recorded
+    # a repository with every output: one drive of the serial fleet (its raw folder and the
+    # outputs its manifests record, the vehicles and calibrations), its calibration and fleet
+    # pages, this checkout's code and DVC files; dvc.lock recorded. One drive: the transfers
+    # cost per file (about 100 files here)
+    drive = load_config(serial / "params.yaml").drives[0]
+    outputs = remote.drive_outputs_local(Paths.at(serial), drive)
+    assert set(outputs) == {n for n in _hashes(serial) if f"/{drive}" in n}
     repo = tmp_path / "repo"
-    shutil.copytree(serial, repo, ignore=shutil.ignore_patterns(".git"))
+    for folder in ("raw/vehicles", "raw/calibration", f"raw/drives/{drive}"):
+        shutil.copytree(serial / folder, repo / folder)
+    shutil.copytree(serial / "processed/calibration", repo / "processed/calibration")
+    for name in outputs:
+        (repo / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(serial / name, repo / name)
+    params = yaml.safe_load((serial / "params.yaml").read_text())
+    (repo / "params.yaml").write_text(
+        yaml.safe_dump({**params, "drives": [drive]}, sort_keys=False)
+    )
     shutil.copytree(ROOT / "pipeline", repo / "pipeline", ignore=shutil.ignore_patterns("__py*"))
     for name in DVC_PROJECT_FILES:
         (repo / name).parent.mkdir(parents=True, exist_ok=True)
@@ -317,19 +331,21 @@ def test_a_fresh_clone_dvc_pulls_the_outputs_from_s3_and_repro_has_nothing_to_do
     committed = _git(repo, "show", "HEAD:.dvc/config")
     assert "s3://fleet/dvc" in committed and endpoint not in committed
     assert "testing" not in committed and ".dvc/config.local" not in _git(repo, "ls-files")
-    pushed = _dvc(repo, "push")
+    # one transfer at a time: moto's server answers concurrent connections slowly (this pull
+    # took 29 s with DVC's default jobs, 5 s with one)
+    pushed = _dvc(repo, "push", "--jobs", "1")
     fs, _ = remote.filesystem(url, dict(options))
     assert fs.find("fleet/dvc") and "pushed" in pushed, pushed
 
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(repo), str(clone)], check=True)
     assert not (clone / "processed" / "signals").exists()  # git holds no cached output
-    _dvc(clone, "pull", AWS_ENDPOINT_URL=endpoint)
+    _dvc(clone, "pull", "--jobs", "1", AWS_ENDPOINT_URL=endpoint)
     assert "Data and pipelines are up to date." in _dvc(clone, "status")
     repro = _dvc(clone, "repro")
     assert "Running stage" not in repro and "Data and pipelines are up to date." in repro, repro
     expected = _hashes(repo)
-    assert len(expected) > N_DRIVES * 15 and any("/.manifest/" in n for n in expected)
+    assert len(expected) > 30 and any("/.manifest/" in n for n in expected)
     assert any(n.startswith("reports/fleet/") for n in expected)
     assert _hashes(clone) == expected
 
