@@ -121,6 +121,33 @@ def test_onboard_heights_are_mapped_to_distance(tmp_path):
     assert int(standstill["n_affected"].iloc[0]) > 0
 
 
+def test_onboard_heights_keep_the_wheel_hop_band_on_the_distance_grid():
+    """Heights sampled in time at 200 Hz, a 12 Hz (wheel-hop) road component at 25 m/s: on the
+    0.1 m grid its amplitude is kept to 0.05 % (linear interpolation between samples would lose
+    sinc^2(12/200) - 1 = -1.2 %), checked against the analytic profile at the grid points."""
+    from pipeline.ingestion.preprocess import profile_from_time_axis
+
+    speed_mps, rate_hz, hop_hz, amplitude_m = 25.0, 200.0, 12.0, 2e-3
+    time_s = np.arange(0.0, 60.0, 1e-3)
+    signals = pd.DataFrame({"time_s": time_s, "distance_m": speed_mps * time_s})
+    height_time_s = np.arange(0.0, 60.0, 1.0 / rate_hz) + 0.37e-3  # not on the strain clock
+    height_time_s = height_time_s[height_time_s <= time_s[-1]]
+    wavenumber = 2 * np.pi * hop_hz / speed_mps  # rad/m
+    heights = {
+        "left": amplitude_m * np.sin(wavenumber * speed_mps * height_time_s),
+        "right": amplitude_m * np.cos(wavenumber * speed_mps * height_time_s),
+    }
+    result = profile_from_time_axis(height_time_s, heights, signals, sample_interval_m=0.1)
+    x = result.profile["distance_m"].to_numpy()
+    inner = (x > 5.0) & (x < x[-1] - 5.0)
+    for track, exact in (("left", np.sin), ("right", np.cos)):
+        got = result.profile[f"{track}_height_m"].to_numpy()[inner]
+        truth = amplitude_m * exact(wavenumber * x[inner])
+        gain = float(np.dot(got, truth) / np.dot(truth, truth))
+        assert abs(gain - 1.0) < 5e-4
+        assert np.max(np.abs(got - truth)) < 5e-4 * amplitude_m * 10
+
+
 @pytest.mark.parametrize(
     ("case", "expected"),
     [

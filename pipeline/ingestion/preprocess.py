@@ -516,9 +516,12 @@ def profile_from_time_axis(
 
     Each height sample is placed at the drive distance at its time (interpolated from the
     signals table's integrated speed). Samples while the car does not advance (standstill) and
-    samples outside the drive's time span are dropped and counted; the rest are linearly
-    interpolated onto ``0, sample_interval_m, 2 sample_interval_m, ...`` within the covered
-    distance.
+    samples outside the drive's time span are dropped and counted; the rest are interpolated onto
+    ``0, sample_interval_m, 2 sample_interval_m, ...`` within the covered distance by a cubic
+    spline on their own (time) axis, evaluated at the time the car reaches each grid point.
+    Linear interpolation between samples would damp the wheel-hop band: a 12 Hz component
+    sampled at 200 Hz loses sinc^2(12/200) - 1 = -1.2 % of its amplitude, which the
+    identification reads as a 1-2 % too stiff tyre.
     """
     time_s = signals[schema.TIME].to_numpy()
     distance_of_time = signals[schema.DISTANCE].to_numpy()
@@ -583,9 +586,15 @@ def profile_from_time_axis(
         )
     grid = np.arange(np.ceil(x[0] / sample_interval_m), np.floor(x[-1] / sample_interval_m) + 1)
     grid = grid * sample_interval_m
+    from scipy.interpolate import make_interp_spline
+
+    kept_time_s = height_time_s[keep]
+    grid_time_s = np.interp(grid, x, kept_time_s)
+    degree = min(3, kept_time_s.size - 1)
     frame = {schema.DISTANCE: grid}
     for track in schema.TRACKS:
-        frame[schema.height(track)] = np.interp(grid, x, heights_m[track][keep])
+        spline = make_interp_spline(kept_time_s, heights_m[track][keep], k=degree)
+        frame[schema.height(track)] = spline(grid_time_s)
     return ProfileResult(pd.DataFrame(frame, columns=list(schema.PROFILE_COLUMNS)), rows)
 
 
