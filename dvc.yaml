@@ -12,6 +12,7 @@ stages:
       - pipeline/errors.py
       - pipeline/ingestion/__init__.py
       - pipeline/ingestion/drive.py
+      - pipeline/ingestion/gps.py
       - pipeline/ingestion/preprocess.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py

@@ -21,6 +21,7 @@ ingest:
   min_speed_interval_s: 0.0001     # median speed-record interval outside [min, max] (s): ditto
   max_speed_interval_s: 2.0
   max_static_load_error: 0.25      # |static wheel-load sum / (vehicle + payload_kg) weight - 1|
+  max_gps_gap_s: 10.0              # GPS gaps (tunnel) bridged by the track smoother up to this
 
 calibration:
   criterion: bic                   # bic | aic | cv (leave one cycle out)

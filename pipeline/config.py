@@ -55,6 +55,9 @@ class IngestSettings:
     #: Largest relative difference between the static wheel-load sum and the vehicle's weight
     #: (plus drive.yaml's payload_kg), checked in stage loads; beyond it the drive is refused.
     max_static_load_error: float = 0.25
+    #: GPS gaps (fixes lost, e.g. in a tunnel) up to this length (s) are bridged by the track
+    #: smoother and flagged; longer ones are flagged and listed, their sections not to be used.
+    max_gps_gap_s: float = 10.0
 
 
 @dataclass(frozen=True)

@@ -19,14 +19,16 @@ from pipeline import schema
 from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
+from pipeline.ingestion.gps import GpsSpeed, gps_track_speed
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
-from pipeline.io.sources import SourceSpec, check_unit, read_source
+from pipeline.io.sources import SourceSpec, check_unit, read_source, row_name
 from pipeline.paths import Paths
-from pipeline.quality import QualityRow, quality_frame
+from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
 from pipeline.units import SPEED_UNITS, TIME_UNITS
 
 PROFILE_INTERVAL_M = 0.1
+STAGE = preprocess.STAGE
 
 
 @dataclass(frozen=True)
@@ -132,7 +134,7 @@ def ingest_drive(
         )
     del data
 
-    speed_time, speed_mps, speed_data, speed_column = _read_speed(
+    speed_time, speed_mps, speed_data, speed_column, gps = _read_speed(
         meta, settings, reference, strain_time
     )
     preprocess.check_speed_plan(
@@ -156,8 +158,9 @@ def ingest_drive(
         standstill_speed_mps=settings.standstill_speed_mps,
     )
     del volts, speed_data
+    gps_rows = [] if gps is None else gps_quality(gps, signals.signals, settings.max_gps_gap_s)
     profile = _read_profile(meta, settings, signals.signals, reference)
-    quality = quality_frame([*signals.quality, *profile.quality])
+    quality = quality_frame([*signals.quality, *gps_rows, *profile.quality])
     return IngestResult(meta, signals.signals, profile.profile, quality)
 
 
@@ -165,14 +168,15 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
     speed = meta.speed
     spec = speed.source
     channels = [speed.channel] if speed.channel is not None else [speed.latitude, speed.longitude]
-    data = read_source(spec, channels)
+    # a GPS track may lack fixes (empty cells, invalid samples): a gap the smoother bridges
+    data = read_source(spec, channels, allow_missing=speed.channel is None)
     speed_time = _relative_time(data.axis, spec, reference, str(meta.source))
     preprocess.check_time_axis(
         speed_time,
         source=str(spec.file),
         column=data.axis_name,
         row_offset=data.rows,
-        max_jitter=None if speed.channel is not None else settings.max_sample_interval_jitter,
+        max_jitter=None,
         intervals=preprocess.IntervalCheck(
             settings.min_speed_interval_s,
             settings.max_speed_interval_s,
@@ -184,6 +188,8 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         if spec.time is not None
         else None,
     )
+    gps = None
+    rows = data.rows
     if speed.channel is not None:
         column = speed.channel.name
         check_unit(spec, speed.channel, data.units.get(column), speed.unit, "speed.unit")
@@ -192,19 +198,22 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         column = speed.latitude.name
         for channel in channels:
             check_unit(spec, channel, data.units.get(channel.name), "deg", f"{channel.key}")
-        speed_mps = preprocess.gps_speed(
+        gps = gps_track_speed(
             speed_time,
             data.values[speed.latitude.name],
             data.values[speed.longitude.name],
-            smoothing_s=speed.smoothing_s,
             source=str(spec.file),
+            columns=(speed.latitude.name, speed.longitude.name),
+            rows=data.rows,
         )
+        speed_time, speed_mps = gps.time_s, gps.speed_mps
+        rows = np.asarray([row_name(data.rows, int(i)) for i in gps.record_index], dtype=np.int64)
     preprocess.check_range(
         speed_mps,
         settings.max_speed_mps,
         source=str(spec.file),
         column=column,
-        row_offset=data.rows,
+        row_offset=rows,
         what="a speed in m/s after unit conversion",
         lower=0.0,
     )
@@ -215,12 +224,71 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         source=str(spec.file),
         time_column=data.axis_name,
         speed_column=column,
-        row_offset=data.rows,
+        row_offset=rows,
         min_overlap=settings.min_speed_overlap,
         max_gap_s=settings.max_speed_gap_s,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
-    return speed_time, speed_mps, data, column
+    return speed_time, speed_mps, data, column, gps
+
+
+def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[QualityRow]:
+    """Quality rows of a GPS speed: the fitted fix noise, and the strain samples inside gaps
+    (fixes lost, e.g. in a tunnel), bridged up to ``max_gap_s`` (s) and beyond it listed with
+    their drive distance so that the sections over them can be left out."""
+    time = signals[schema.TIME].to_numpy()
+    distance = signals[schema.DISTANCE].to_numpy()
+    bridged = np.zeros(time.size, dtype=bool)
+    beyond = np.zeros(time.size, dtype=bool)
+    short, listed = [], []
+    for gap in gps.gaps:
+        inside = (time > gap.start_s) & (time < gap.stop_s)
+        if gap.duration_s <= max_gap_s:
+            bridged |= inside
+            short.append(gap)
+            continue
+        beyond |= inside
+        d0, d1 = np.interp([gap.start_s, gap.stop_s], time, distance)
+        listed.append(
+            f"{gap.start_s:.6g}-{gap.stop_s:.6g} s ({gap.duration_s:.3g} s, drive distance "
+            f"{d0:.6g}-{d1:.6g} m, {gap.chord_m:.4g} m straight line)"
+        )
+    longest = max(short, key=lambda g: g.duration_s) if short else None
+    rows = [
+        measured_row(
+            STAGE,
+            "GPS fix noise",
+            schema.SPEED,
+            gps.fix_noise_m,
+            f"sd of the fix noise (m) fitted by the speed smoother (acceleration noise "
+            f"{gps.accel_noise:.3g} m^2/s^3)",
+        ),
+        quality_row(
+            STAGE,
+            "GPS gap bridged",
+            schema.SPEED,
+            bridged,
+            "flagged",
+            f"strain samples in {len(short)} GPS gaps of at most {max_gap_s:g} s "
+            "(ingest.max_gps_gap_s), speed interpolated by the track smoother"
+            + (
+                f"; longest {longest.duration_s:.3g} s, {longest.chord_m:.4g} m straight line"
+                if longest
+                else ""
+            ),
+        ),
+        quality_row(
+            STAGE,
+            "GPS gap beyond limit",
+            schema.SPEED,
+            beyond,
+            "flagged",
+            f"strain samples in GPS gaps longer than {max_gap_s:g} s (ingest.max_gps_gap_s), "
+            "not to be used (distance across them is the smoother's guess): "
+            + ("; ".join(listed) if listed else "none"),
+        ),
+    ]
+    return rows
 
 
 def _read_road(meta: DriveMeta, reference):

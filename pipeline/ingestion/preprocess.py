@@ -613,56 +613,6 @@ def local_enu_m(latitude_deg: np.ndarray, longitude_deg: np.ndarray) -> tuple[np
     return east, north
 
 
-def gps_speed(
-    time_s: np.ndarray,
-    latitude_deg: np.ndarray,
-    longitude_deg: np.ndarray,
-    *,
-    smoothing_s: float,
-    source: str = "GPS",
-    column: str = "latitude",
-) -> np.ndarray:
-    """Ground speed (m/s) of a GPS track: the derivative of the smoothed local ENU track.
-
-    East and north are fitted by a local quadratic (Savitzky-Golay) over ``smoothing_s`` (s) at
-    the track's median interval, and the speed is the norm of the fitted velocity. A window
-    much longer than the fix interval averages the fix noise away (summing the lengths of the
-    noisy chords instead would overestimate the distance); one much longer than the speed
-    changes would smooth braking away. Fixes must come at a steady rate.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Speed in m/s at each fix.
-    """
-    from scipy.signal import savgol_filter
-
-    for name, values, limit in (
-        ("latitude", latitude_deg, 90.0),
-        ("longitude", longitude_deg, 180.0),
-    ):
-        bad = np.flatnonzero(~(np.abs(values) <= limit))
-        if bad.size:
-            raise InputError(
-                source,
-                f"row {int(bad[0])}, {name}",
-                f"a {name} in degrees within [-{limit:g}, {limit:g}]",
-                f"{values[bad[0]]!r}",
-            )
-    east, north = local_enu_m(latitude_deg, longitude_deg)
-    interval = float(np.median(np.diff(time_s)))
-    window = max(round(smoothing_s / interval), 1) | 1
-    window = min(window, time_s.size if time_s.size % 2 else time_s.size - 1)
-    if window < 5:
-        ve = np.gradient(east, time_s)
-        vn = np.gradient(north, time_s)
-    else:
-        # derivative per sample of the fitted quadratic, in m per fix interval
-        ve = savgol_filter(east, window, 2, deriv=1, mode="interp") / interval
-        vn = savgol_filter(north, window, 2, deriv=1, mode="interp") / interval
-    return np.hypot(ve, vn)
-
-
 def check_speed_plan(
     speed_mps: np.ndarray,
     *,

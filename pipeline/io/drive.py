@@ -67,9 +67,6 @@ NOT_SIMULATED = (
     "from the same wheel loads would only return those loads (circular)"
 )
 
-#: Default smoothing window of a GPS track before its speed is taken, s.
-GPS_SMOOTHING_S = 3.0
-
 
 @dataclass(frozen=True)
 class StrainSource:
@@ -94,7 +91,6 @@ class SpeedSource:
     speed_scale_mps: float
     latitude: ChannelSpec | None = None
     longitude: ChannelSpec | None = None
-    smoothing_s: float = GPS_SMOOTHING_S
 
     @property
     def file(self) -> Path:
@@ -497,9 +493,15 @@ def _speed_source(reader: _Reader, paths: Paths, drive_id: str, speed: dict) -> 
             "'deg' for a GPS track (or leave it out)",
             repr(speed["unit"]),
         )
-    smoothing = reader.number(speed, "smoothing_s", "speed.smoothing_s", GPS_SMOOTHING_S)
-    if smoothing < 0:
-        raise InputError(reader.source, "key speed.smoothing_s", "a window >= 0 s", repr(smoothing))
+    if "smoothing_s" in speed:
+        # the window of the former Savitzky-Golay speed; the smoother now fits its own noise
+        raise InputError(
+            reader.source,
+            "key speed.smoothing_s",
+            "no smoothing window (the GPS speed comes from a Kalman/RTS smoother fitted to the "
+            "track's own fix noise; delete the key)",
+            repr(speed["smoothing_s"]),
+        )
     return SpeedSource(
         spec,
         None,
@@ -507,7 +509,6 @@ def _speed_source(reader: _Reader, paths: Paths, drive_id: str, speed: dict) -> 
         1.0,
         latitude=reader.channel(speed["latitude"], "speed.latitude"),
         longitude=reader.channel(speed["longitude"], "speed.longitude"),
-        smoothing_s=smoothing,
     )
 
 

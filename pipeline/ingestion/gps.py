@@ -1,0 +1,373 @@
+"""Ground speed of a GPS track: a constant-velocity Kalman filter and RTS smoother on local
+east/north, with the fix noise and the acceleration noise estimated from the track itself.
+
+Model, per axis (east and north share it)::
+
+    position_k+1 = position_k + dt velocity_k + w_p,   velocity_k+1 = velocity_k + w_v
+    fix_k        = position_k + e_k,                    e_k ~ N(0, r)
+
+with ``(w_p, w_v)`` the integral of white acceleration noise of spectral density ``q``
+(m^2/s^3): ``Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``. The fix noise variance ``r`` (m^2) is
+concentrated out of the likelihood (its estimate is closed-form given ``q/r``) and ``q/r`` is
+found by a bounded search on the exact innovation likelihood, so neither is a tuning knob.
+
+The speed is ``sqrt(max(|v|^2 - tr P_v, 0))``: the smoothed velocity ``v`` has error
+covariance ``P_v``, so ``|v|^2 - tr P_v`` is an unbiased estimate of the squared speed. The
+plain norm ``|v|`` reads ``sigma sqrt(pi/2)`` at a standstill (a Rayleigh mean), which with
+1.5 m fixes and a Savitzky-Golay window is the 0.6 m/s that hid every standstill; the
+correction leaves the moving speed unchanged (``tr P_v / 2 |v|`` is 1e-3 m/s at 10 m/s).
+
+Missing fixes (NaN latitude/longitude, or rows missing from the record: a tunnel) are gaps:
+the smoother predicts through them and its smoothed estimate interpolates the track between
+the fixes on either side, on the record's nominal fix interval, so the speed record has no
+hole. Each gap is returned with its length for the quality table; the caller decides how long
+a gap may be bridged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.ingestion.preprocess import local_enu_m
+
+#: A step between fixes longer than this many nominal intervals is a gap (fixes missing).
+GAP_FACTOR = 1.5
+#: Search range of log10(q / r), 1/s^3: from a car that barely accelerates to one that changes
+#: speed as fast as its fixes scatter.
+LOG_RATIO_RANGE = (-7.0, 5.0)
+#: Fixes the noise search uses at most (the first ones; the smoother then runs on all).
+FIT_MAX_FIXES = 20_000
+#: Lower limit on the fix noise sd (m): a noiseless (synthetic, rounded) track.
+MIN_FIX_NOISE_M = 1e-3
+#: Standstill detector: a window of this length (s) around each fix, at least this many fixes,
+#: a chi-square(2) level for "no motion" (99 %), and the shortest standstill kept (s).
+STILL_WINDOW_S = 4.0
+STILL_MIN_FIXES = 10
+STILL_CHI2 = 9.21
+STILL_MIN_S = 1.0
+#: Shortest motion between two standstills (or a standstill and the record's end), s.
+MOVE_MIN_S = 2.0
+#: Variance (in units of the fix noise variance, 1/s^2) of a zero-velocity observation.
+ZUPT_VARIANCE = 1e-8
+
+
+@dataclass(frozen=True)
+class GpsGap:
+    """Fixes missing between two fixes: times (s) of the fixes on either side, the straight
+    line between them (m) and the number of nominal fix intervals missing."""
+
+    start_s: float
+    stop_s: float
+    chord_m: float
+    missing_fixes: int
+
+    @property
+    def duration_s(self) -> float:
+        return self.stop_s - self.start_s
+
+
+@dataclass(frozen=True)
+class GpsSpeed:
+    """The smoothed track's speed on a regular time grid, its gaps and the fitted noises.
+
+    ``time_s``: the fix times with the missing fixes inside gaps added at the nominal interval;
+    ``speed_mps``: speed at those times; ``record_index``: the input row of the fix at or
+    before each time (for errors); ``still``: times found at a standstill (speed held at zero
+    by a zero-velocity observation); ``fix_noise_m``: sd of the fix noise (m);
+    ``accel_noise``: the acceleration noise density ``q`` (m^2/s^3); ``speed_sd_mps``: the
+    smoothed speed's sd at each time (from ``P_v``).
+    """
+
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    speed_sd_mps: np.ndarray
+    gaps: list[GpsGap]
+    still: np.ndarray
+    record_index: np.ndarray
+    fix_noise_m: float
+    accel_noise: float
+    interval_s: float
+
+
+def _check_degrees(values: np.ndarray, name: str, limit: float, source: str, column: str, rows):
+    bad = np.flatnonzero(np.isfinite(values) & ~(np.abs(values) <= limit))
+    if bad.size:
+        row = int(rows[bad[0]]) if isinstance(rows, np.ndarray) else int(bad[0]) + rows
+        raise InputError(
+            source,
+            f"row {row}, column {column}",
+            f"a {name} in degrees within [-{limit:g}, {limit:g}]",
+            f"{values[bad[0]]!r}",
+        )
+
+
+def _grid(time_s: np.ndarray, valid: np.ndarray, interval: float):
+    """Times of the smoother (every record time plus missing fixes inside gaps) and the index
+    of each valid fix on it."""
+    t = time_s[valid]
+    steps = np.diff(t)
+    pieces = [t[:1]]
+    for k in range(steps.size):
+        n = round(steps[k] / interval)
+        if steps[k] > GAP_FACTOR * interval and n > 1:
+            pieces.append(t[k] + steps[k] * np.arange(1, n) / n)
+        pieces.append(t[k + 1 : k + 2])
+    grid = np.concatenate(pieces)
+    index = np.searchsorted(grid, t)
+    return grid, index
+
+
+def _filter(grid, fix_at, east, north, ratio, *, keep: bool, still=None):
+    """Kalman filter in units of r (covariances divided by the fix noise variance).
+
+    Returns the concentrated log-likelihood terms (sum of log F, sum of squared normalised
+    innovations, count) and, with ``keep``, the predicted and filtered moments for the RTS pass.
+    ``still`` (bool per fix) adds a zero-velocity observation at the fixes of a standstill.
+    """
+    zupt = np.zeros(fix_at.size, dtype=bool) if still is None else still
+    n = grid.size
+    # diffuse start: the first fix fixes the position, the velocity is unknown
+    big = 1e8
+    pe, ve, pn, vn = 0.0, 0.0, 0.0, 0.0
+    p00, p01, p11 = big, 0.0, big
+    log_f = 0.0
+    quad = 0.0
+    count = 0
+    if keep:
+        xf = np.empty((n, 4))
+        xp = np.empty((n, 4))
+        pf = np.empty((n, 3))
+        pp = np.empty((n, 3))
+    fix = -np.ones(n, dtype=np.int64)
+    fix[fix_at] = np.arange(fix_at.size)
+    prev = grid[0]
+    for k in range(n):
+        if k:
+            dt = grid[k] - prev
+            prev = grid[k]
+            pe, pn = pe + dt * ve, pn + dt * vn
+            q = ratio * dt
+            p00, p01, p11 = (
+                p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt * dt / 3.0,
+                p01 + dt * p11 + q * dt / 2.0,
+                p11 + q,
+            )
+        if keep:
+            xp[k] = (pe, ve, pn, vn)
+            pp[k] = (p00, p01, p11)
+        j = fix[k]
+        if j >= 0:
+            f = p00 + 1.0
+            k0, k1 = p00 / f, p01 / f
+            de, dn = east[j] - pe, north[j] - pn
+            if p11 < big / 10:  # innovations after the diffuse start
+                log_f += math.log(f)
+                quad += (de * de + dn * dn) / f
+                count += 1
+            pe, ve = pe + k0 * de, ve + k1 * de
+            pn, vn = pn + k0 * dn, vn + k1 * dn
+            p00, p01, p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+            if zupt[j]:
+                f = p11 + ZUPT_VARIANCE
+                k0, k1 = p01 / f, p11 / f
+                pe, ve = pe - k0 * ve, ve - k1 * ve
+                pn, vn = pn - k0 * vn, vn - k1 * vn
+                p00, p01, p11 = p00 - k0 * p01, p01 - k0 * p11, p11 - k1 * p11
+        if keep:
+            xf[k] = (pe, ve, pn, vn)
+            pf[k] = (p00, p01, p11)
+    if keep:
+        return log_f, quad, count, (xp, pp, xf, pf)
+    return log_f, quad, count, None
+
+
+def standstill_fixes(t: np.ndarray, east: np.ndarray, north: np.ndarray, r: float) -> np.ndarray:
+    """Fixes at a standstill: no motion is found in a straight-line fit to the fixes within
+    ``STILL_WINDOW_S`` around each (a zero-velocity test, as for an inertial ZUPT).
+
+    The fitted east and north velocities have variance ``r / sum (t - mean t)^2``; their
+    squared norm over that variance is chi-square(2) at a standstill. A fix is still when the
+    statistic stays below ``STILL_CHI2`` over at least ``STILL_MIN_FIXES`` fixes, in runs of at
+    least ``STILL_MIN_S``; motion shorter than ``MOVE_MIN_S`` between standstills is taken as
+    a false alarm of the test. With 1.5 m fixes at 10 Hz the fitted velocity's sd is 0.2 m/s, so
+    1 m/s is always motion; a creep below about 0.5 m/s (under the standstill limit) can read 0.
+    """
+    half = STILL_WINDOW_S / 2
+    lo = np.searchsorted(t, t - half, side="left")
+    hi = np.searchsorted(t, t + half, side="right")
+    tc = t - t[0]
+
+    def cumulative(x):
+        return np.concatenate([[0.0], np.cumsum(x)])
+
+    c1, ct, ctt = cumulative(np.ones_like(tc)), cumulative(tc), cumulative(tc * tc)
+    n = c1[hi] - c1[lo]
+    st, stt = ct[hi] - ct[lo], ctt[hi] - ctt[lo]
+    sxx = n * stt - st * st
+    stat = np.zeros(t.size)
+    for x in (east, north):
+        cx, ctx = cumulative(x), cumulative(tc * x)
+        sx, stx = cx[hi] - cx[lo], ctx[hi] - ctx[lo]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = (n * stx - st * sx) / sxx
+            stat += slope * slope * sxx / (n * r)
+    still = (n >= STILL_MIN_FIXES) & (sxx > 0) & (stat < STILL_CHI2)
+    for start, stop in _runs(still):
+        if t[stop - 1] - t[start] < STILL_MIN_S:
+            still[start:stop] = False
+    # a car does not move for under a second between stops: a test's false alarm (1 %)
+    for start, stop in _runs(~still):
+        edged = (start == 0 or still[start - 1]) and (stop == t.size or still[stop])
+        if edged and t[min(stop, t.size - 1)] - t[max(start - 1, 0)] < MOVE_MIN_S:
+            still[start:stop] = True
+    return still
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def _profile_loglik(grid, fix_at, east, north, log_ratio: float) -> float:
+    log_f, quad, count, _ = _filter(grid, fix_at, east, north, 10.0**log_ratio, keep=False)
+    if count == 0:
+        return -math.inf
+    r = quad / (2 * count)  # two axes per fix
+    return -0.5 * (2 * log_f + 2 * count * math.log(max(r, 1e-300)) + 2 * count)
+
+
+def _golden_max(fun, low: float, high: float, tol: float = 0.02) -> float:
+    inv = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = low, high
+    c, d = b - inv * (b - a), a + inv * (b - a)
+    fc, fd = fun(c), fun(d)
+    while b - a > tol:
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - inv * (b - a)
+            fc = fun(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + inv * (b - a)
+            fd = fun(d)
+    return 0.5 * (a + b)
+
+
+def _rts(moments, grid_dt: np.ndarray):
+    """RTS smoothed states and covariances (in units of r); ``grid_dt`` the grid's steps."""
+    xp, pp, xf, pf = moments
+    n = xf.shape[0]
+    xs = xf.copy()
+    ps = pf.copy()
+    for k in range(n - 2, -1, -1):
+        dt = grid_dt[k]
+        # C = Pf F^T Pp+^-1 with F = [[1, dt], [0, 1]]
+        a00, a01, a11 = pf[k]
+        b00, b01, b11 = pp[k + 1]
+        # Pf F^T
+        m00, m01 = a00 + dt * a01, a01
+        m10, m11 = a01 + dt * a11, a11
+        det = b00 * b11 - b01 * b01
+        i00, i01, i11 = b11 / det, -b01 / det, b00 / det
+        c00, c01 = m00 * i00 + m01 * i01, m00 * i01 + m01 * i11
+        c10, c11 = m10 * i00 + m11 * i01, m10 * i01 + m11 * i11
+        for axis in (0, 2):
+            dp = xs[k + 1, axis] - xp[k + 1, axis]
+            dv = xs[k + 1, axis + 1] - xp[k + 1, axis + 1]
+            xs[k, axis] = xf[k, axis] + c00 * dp + c01 * dv
+            xs[k, axis + 1] = xf[k, axis + 1] + c10 * dp + c11 * dv
+        s00, s01, s11 = ps[k + 1]
+        d00, d01, d11 = s00 - b00, s01 - b01, s11 - b11
+        # P_s = Pf + C D C^T
+        e00 = c00 * (c00 * d00 + c01 * d01) + c01 * (c00 * d01 + c01 * d11)
+        e01 = c00 * (c10 * d00 + c11 * d01) + c01 * (c10 * d01 + c11 * d11)
+        e11 = c10 * (c10 * d00 + c11 * d01) + c11 * (c10 * d01 + c11 * d11)
+        ps[k] = (a00 + e00, a01 + e01, a11 + e11)
+    return xs, ps
+
+
+def gps_track_speed(
+    time_s: np.ndarray,
+    latitude_deg: np.ndarray,
+    longitude_deg: np.ndarray,
+    *,
+    source: str = "GPS",
+    columns: tuple[str, str] = ("latitude", "longitude"),
+    rows: int | np.ndarray = 0,
+) -> GpsSpeed:
+    """Speed (m/s) of a GPS track by a constant-velocity RTS smoother on local east/north.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n,)
+        Fix times in s, strictly increasing (rows of missing fixes may be left out: a gap).
+    latitude_deg, longitude_deg : ndarray, shape (n,)
+        WGS84 fixes in degrees; NaN where the receiver had no fix.
+    source, columns, rows :
+        File, column names and row numbers for errors.
+
+    Returns
+    -------
+    GpsSpeed
+        Speed on the fix times plus the missing fixes of each gap, the gaps, and the fix and
+        acceleration noise fitted to the track.
+    """
+    lat = np.asarray(latitude_deg, dtype=float)
+    lon = np.asarray(longitude_deg, dtype=float)
+    _check_degrees(lat, "latitude", 90.0, source, columns[0], rows)
+    _check_degrees(lon, "longitude", 180.0, source, columns[1], rows)
+    valid = np.isfinite(lat) & np.isfinite(lon)
+    if valid.sum() < 3:
+        raise InputError(
+            source,
+            f"columns {columns[0]}, {columns[1]}",
+            "at least three GPS fixes",
+            f"{int(valid.sum())} fixes with both latitude and longitude",
+        )
+    interval = float(np.median(np.diff(time_s)))
+    east, north = local_enu_m(lat[valid], lon[valid])
+    grid, fix_at = _grid(np.asarray(time_s, dtype=float), valid, interval)
+    t_fix = grid[fix_at]
+    gaps = []
+    for k in np.flatnonzero(np.diff(fix_at) > 1):
+        gaps.append(
+            GpsGap(
+                float(t_fix[k]),
+                float(t_fix[k + 1]),
+                float(math.hypot(east[k + 1] - east[k], north[k + 1] - north[k])),
+                int(fix_at[k + 1] - fix_at[k] - 1),
+            )
+        )
+    # fit q/r on the first fixes (the likelihood's shape is set long before 20000 fixes)
+    m = min(fix_at.size, FIT_MAX_FIXES)
+    stop = int(fix_at[m - 1]) + 1
+    fit_grid, fit_at = grid[:stop], fix_at[:m]
+    log_ratio = _golden_max(
+        lambda x: _profile_loglik(fit_grid, fit_at, east[:m], north[:m], x), *LOG_RATIO_RANGE
+    )
+    ratio = 10.0**log_ratio
+    _, quad, count, _ = _filter(grid, fix_at, east, north, ratio, keep=False)
+    r = max(quad / (2 * max(count, 1)), MIN_FIX_NOISE_M**2)
+    still = standstill_fixes(t_fix, east, north, r)
+    _, _, _, moments = _filter(grid, fix_at, east, north, ratio, keep=True, still=still)
+    xs, ps = _rts(moments, np.diff(grid))
+    speed_sq = xs[:, 1] ** 2 + xs[:, 3] ** 2 - 2.0 * r * ps[:, 2]
+    speed = np.sqrt(np.maximum(speed_sq, 0.0))
+    return GpsSpeed(
+        time_s=grid,
+        speed_mps=speed,
+        speed_sd_mps=np.sqrt(np.maximum(r * ps[:, 2], 0.0)),
+        gaps=gaps,
+        still=np.isin(np.arange(grid.size), fix_at[still]),
+        record_index=np.flatnonzero(valid)[
+            np.searchsorted(fix_at, np.arange(grid.size), side="right") - 1
+        ],
+        fix_noise_m=math.sqrt(r),
+        accel_noise=ratio * r,
+        interval_s=interval,
+    )
