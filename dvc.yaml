@@ -20,6 +20,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/quality.py
@@ -56,6 +57,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/paths.py
       - pipeline/schema.py
       - pipeline/stages/__init__.py
@@ -86,6 +88,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -154,6 +157,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -214,6 +218,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -257,6 +262,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -309,6 +315,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/road/iri.py
@@ -348,6 +355,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -404,6 +412,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -472,6 +481,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -521,6 +531,7 @@ stages:
       - pipeline/io/drive.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/report/decimate.py

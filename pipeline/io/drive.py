@@ -53,6 +53,7 @@ from typing import Any
 
 from pipeline.errors import InputError, did_you_mean
 from pipeline.io.sources import FORMATS, ChannelSpec, CsvOptions, SourceSpec
+from pipeline.io.timestamps import zone_offset_s
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import Paths, check_id
 from pipeline.schema import TRACKS, WHEELS
@@ -141,10 +142,26 @@ _TOP_KEYS = {
     "road",
     "guessed",
 }
-_SOURCE_KEYS = {"file", "format", "time", "time_unit", "time_offset_s", "epoch", "group", "csv"}
+_SOURCE_KEYS = {
+    "file",
+    "format",
+    "time",
+    "time_unit",
+    "time_format",
+    "time_zone",
+    "time_offset_s",
+    "epoch",
+    "group",
+    "csv",
+}
 _STRAIN_KEYS = _SOURCE_KEYS | {"unit", "channels", "gauges"}
 _SPEED_KEYS = _SOURCE_KEYS | {"column", "unit", "latitude", "longitude", "smoothing_s"}
-_ROAD_KEYS = (_SOURCE_KEYS - {"time", "time_unit"}) | {"axis", "axis_unit", "unit", "tracks"}
+_ROAD_KEYS = (_SOURCE_KEYS - {"time", "time_unit", "time_format", "time_zone"}) | {
+    "axis",
+    "axis_unit",
+    "unit",
+    "tracks",
+}
 _CSV_KEYS = {
     "delimiter",
     "decimal",
@@ -346,6 +363,7 @@ class _Reader:
             raise InputError(self.source, f"key {key}.time", "a value", "nothing")
         group = data.get("group")
         unit, scale = self.unit(data, "time_unit", f"{key}.time_unit", TIME_UNITS, "s")
+        time_format, zone, epoch = self.time_format(data, key, fmt)
         return SourceSpec(
             key=key,
             file=file,
@@ -355,10 +373,61 @@ class _Reader:
             time_scale_s=scale,
             time_unit=unit,
             time_offset_s=self.number(data, "time_offset_s", f"{key}.time_offset_s", 0.0),
-            epoch=self.flag(data, "epoch", f"{key}.epoch"),
+            epoch=epoch,
             group=None if group is None else str(group),
             csv=self.csv_options(data.get("csv"), f"{key}.csv"),
+            time_format=time_format,
+            time_zone_s=zone,
         )
+
+    def time_format(self, data: dict, key: str, fmt: str) -> tuple[str, float, bool]:
+        """``time_format``, the zone offset (s) of ``time_zone`` and whether times are epoch."""
+        value = data.get("time_format", "number")
+        if value not in ("number", "iso8601"):
+            raise InputError(
+                self.source, f"key {key}.time_format", "'number' or 'iso8601'", repr(value)
+            )
+        epoch = self.flag(data, "epoch", f"{key}.epoch")
+        if value == "number":
+            if "time_zone" in data:
+                raise InputError(
+                    self.source,
+                    f"key {key}.time_zone",
+                    f"no time_zone: it applies to {key}.time_format: iso8601 only",
+                    repr(data["time_zone"]),
+                )
+            return value, 0.0, epoch
+        if fmt not in ("csv", "parquet") or "time" not in data:
+            raise InputError(
+                self.source,
+                f"key {key}.time_format",
+                f"iso8601 only for a time column of a CSV or Parquet file ({key}.time)",
+                f"format {fmt}" + ("" if "time" in data else f" without {key}.time"),
+            )
+        if "epoch" in data and not epoch:
+            raise InputError(
+                self.source,
+                f"key {key}.epoch",
+                "true or absent: ISO 8601 timestamps are absolute times (delete the key)",
+                "false",
+            )
+        if data.get("time_unit", "s") != "s":
+            raise InputError(
+                self.source,
+                f"key {key}.time_unit",
+                "s or absent: ISO 8601 timestamps carry their own unit (delete the key)",
+                repr(data["time_unit"]),
+            )
+        zone_text = data.get("time_zone", "UTC")
+        zone = zone_offset_s(str(zone_text))
+        if zone is None:
+            raise InputError(
+                self.source,
+                f"key {key}.time_zone",
+                "UTC or an offset like +01:00 (of timestamps written without a zone)",
+                repr(zone_text),
+            )
+        return value, zone, True
 
 
 def read_drive_meta(paths: Paths, drive_id: str) -> DriveMeta:

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.io.timestamps import parse_iso8601
 
 FORMATS: dict[str, str] = {
     ".csv": "csv",
@@ -132,6 +133,10 @@ class SourceSpec:
     epoch: bool = False
     group: str | None = None
     csv: CsvOptions = field(default_factory=CsvOptions)
+    #: ``number`` (times in ``time_unit``) or ``iso8601`` (text timestamps, epoch implied)
+    time_format: str = "number"
+    #: Seconds east of UTC of ISO 8601 timestamps written without a zone (``time_zone``).
+    time_zone_s: float = 0.0
 
 
 @dataclass
@@ -201,10 +206,28 @@ def _read_table(spec: SourceSpec, channels: list[ChannelSpec], allow_missing: bo
             spec.yaml, f"key {spec.key}.time", "the name of the time column", "nothing"
         )
     names = [spec.time, *(c.name for c in channels if c.name != spec.time)]
-    table = read_columns(spec.file, names, allow_missing=allow_missing, options=spec.csv)
+    iso = spec.time_format == "iso8601"
+    table = read_columns(
+        spec.file,
+        names,
+        allow_missing=allow_missing,
+        options=spec.csv,
+        text=(spec.time,) if iso else (),
+    )
     values = {c.name: table.values[c.name] for c in channels}
+    if iso:
+        axis = parse_iso8601(
+            table.values[spec.time],
+            source=str(spec.file),
+            column=spec.time,
+            rows=table.rows,
+            key=f"{spec.key}.time_format",
+            zone_s=spec.time_zone_s,
+        )
+    else:
+        axis = table.values[spec.time] * spec.time_scale_s
     return SourceData(
-        axis=table.values[spec.time] * spec.time_scale_s,
+        axis=axis,
         values=values,
         units={c.name: table.units.get(c.name) for c in channels},
         rows=table.rows,

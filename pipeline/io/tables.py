@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from pipeline.errors import InputError
 from pipeline.io.sources import CsvOptions
+from pipeline.io.timestamps import looks_like_iso8601
 
 #: Cell texts read as a missing value, like an empty cell.
 MISSING_TOKENS: tuple[str, ...] = ("", "NaN", "nan", "NAN", "NA", "N/A")
@@ -105,6 +106,7 @@ def read_columns(
     *,
     allow_missing: bool = False,
     options: CsvOptions | None = None,
+    text: tuple[str, ...] = (),
 ) -> Columns:
     """Read ``columns`` of a CSV or Parquet file as float64 arrays.
 
@@ -119,6 +121,8 @@ def read_columns(
         values and text are always errors.
     options : CsvOptions, optional
         Delimiter, decimal mark, header/unit/data lines, comment prefix and encoding of a CSV.
+    text : tuple of str
+        Columns returned as their text (object arrays, e.g. ISO 8601 timestamps), unconverted.
 
     Returns
     -------
@@ -147,6 +151,9 @@ def read_columns(
     out: dict[str, np.ndarray] = {}
     for column in columns:
         raw = frame[column]
+        if column in text:
+            out[column] = raw.to_numpy(dtype=object)
+            continue
         text_values = raw
         if options.decimal != "." and not pd.api.types.is_numeric_dtype(raw):
             text_values = raw.str.replace(options.decimal, ".", regex=False)
@@ -154,15 +161,17 @@ def read_columns(
         bad_text = np.isnan(values) & raw.notna().to_numpy() & (raw.astype(str).str.strip() != "")
         if bad_text.any():
             row = int(np.argmax(bad_text))
-            text = str(raw.iloc[row])
+            cell = str(raw.iloc[row])
             hint = ""
-            if options.decimal == "." and _DECIMAL_COMMA.match(text):
+            if options.decimal == "." and _DECIMAL_COMMA.match(cell):
                 hint = " (a decimal comma? set csv.decimal in drive.yaml)"
+            elif looks_like_iso8601(cell):
+                hint = " (ISO 8601 text? set the source's time_format: iso8601 in drive.yaml)"
             raise InputError(
                 str(path),
                 f"row {name(row)}, column {column}",
                 "a number",
-                f"{text!r}{hint}",
+                f"{cell!r}{hint}",
             )
         if np.isinf(values).any():
             row = int(np.argmax(np.isinf(values)))

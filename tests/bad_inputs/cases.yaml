@@ -390,3 +390,42 @@
     - {op: replace, file: strain.csv, old: "time_s,FL_V,FR_V,RL_V,RR_V\n", new: "time_s,FL_V,FR_V,RL_V,RR_V\ns,mV,mV,mV,mV\n", count: 1}
     - {op: set, key: strain.csv, value: {units_line: 2}}
   error: [strain.csv, channel FL_V, "the unit 'V' that", key strain.unit, "'mV' in the file's channel metadata (set strain.unit: mV"]
+
+# --- ISO 8601 text timestamps (issue 16) ------------------------------------------------
+- id: speed_iso_text_declared_as_numbers
+  edits: [{op: copy, src: files/speed_iso.csv, file: speed.csv}]
+  error: [speed.csv, "row 2, column time_s", a number, "'2026-12-01T09:30:00.000+01:00'", "set the source's time_format: iso8601"]
+- id: speed_iso_column_mixing_zones
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [100, 100], value: "2026-12-01T09:30:09.800"}
+  error: [speed.csv, "row 100, column time_s", one timestamp format per column, "'2026-12-01T09:30:09.800'", a column mixing formats]
+- id: speed_iso_unparseable_row
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [57, 57], value: "09:30:05.500"}
+  error: [speed.csv, "row 57, column time_s", an ISO 8601 timestamp like, "speed.time_format: iso8601", "'09:30:05.500' (fix the row"]
+- id: speed_iso_no_such_date
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [31, 31], value: "2026-13-01T09:30:02.900+01:00"}
+  error: [speed.csv, "row 31, column time_s", a valid date and time, no such date]
+- id: speed_iso_clock_not_matched_to_strain
+  # absolute timestamps need an absolute strain clock to be matched with
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+  error: [drive.yaml, key speed.epoch, epoch times in the strain source too]
+- id: yaml_iso_with_epoch_false
+  edits:
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: set, key: speed.epoch, value: false}
+  error: [drive.yaml, key speed.epoch, ISO 8601 timestamps are absolute times]
+- id: yaml_iso_bad_time_zone
+  edits:
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: set, key: speed.time_zone, value: CET}
+  error: [drive.yaml, key speed.time_zone, "UTC or an offset like +01:00", "'CET'"]
