@@ -113,6 +113,9 @@ def ingest_drive(
         else None,
     )
     volts = {}
+    invalid = {
+        w: data.invalid[c.name] for w, c in strain.channels.items() if c.name in data.invalid
+    }
     for wheel, channel in strain.channels.items():
         check_unit(spec, channel, data.units.get(channel.name), strain.unit, "strain.unit")
         volts[wheel] = data.values.pop(channel.name) * strain.volt_scale_V
@@ -134,7 +137,7 @@ def ingest_drive(
         )
     del data
 
-    speed_time, speed_mps, speed_data, speed_column, gps = _read_speed(
+    speed_time, speed_mps, speed_data, speed_column, gps, speed_rows = _read_speed(
         meta, settings, reference, strain_time
     )
     preprocess.check_speed_plan(
@@ -156,11 +159,12 @@ def ingest_drive(
         speed_gap_s=settings.speed_gap_s,
         min_stop_s=settings.min_stop_s,
         standstill_speed_mps=settings.standstill_speed_mps,
+        invalid_V=invalid,
     )
     del volts, speed_data
     gps_rows = [] if gps is None else gps_quality(gps, signals.signals, settings.max_gps_gap_s)
     profile = _read_profile(meta, settings, signals.signals, reference)
-    quality = quality_frame([*signals.quality, *gps_rows, *profile.quality])
+    quality = quality_frame([*signals.quality, *speed_rows, *gps_rows, *profile.quality])
     return IngestResult(meta, signals.signals, profile.profile, quality)
 
 
@@ -171,11 +175,44 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
     # a GPS track may lack fixes (empty cells, invalid samples): a gap the smoother bridges
     data = read_source(spec, channels, allow_missing=speed.channel is None)
     speed_time = _relative_time(data.axis, spec, reference, str(meta.source))
+    rows = data.rows
+    quality = []
+    if speed.channel is not None and speed.channel.name in data.invalid:
+        # samples an MDF file marks invalid leave the speed record (a gap, checked below)
+        bad = data.invalid[speed.channel.name]
+        quality.append(
+            quality_row(
+                STAGE,
+                "invalid speed sample",
+                schema.SPEED,
+                bad,
+                "dropped",
+                "speed samples the MDF file marks invalid (invalidation bits), left out of the "
+                "speed record (speed interpolated across them)",
+            )
+        )
+        kept = np.flatnonzero(~bad)
+        speed_time = speed_time[kept]
+        data.values[speed.channel.name] = data.values[speed.channel.name][kept]
+        rows = np.asarray([row_name(data.rows, int(i)) for i in kept], dtype=np.int64)
+    for channel in (speed.latitude, speed.longitude):
+        if channel is not None and channel.name in data.invalid:
+            quality.append(
+                quality_row(
+                    STAGE,
+                    "invalid GPS fix",
+                    schema.SPEED,
+                    data.invalid[channel.name],
+                    "dropped",
+                    f"GPS samples of {channel.name} the MDF file marks invalid (invalidation "
+                    "bits): missing fixes, bridged by the track smoother as gaps",
+                )
+            )
     preprocess.check_time_axis(
         speed_time,
         source=str(spec.file),
         column=data.axis_name,
-        row_offset=data.rows,
+        row_offset=rows,
         max_jitter=None,
         intervals=preprocess.IntervalCheck(
             settings.min_speed_interval_s,
@@ -189,7 +226,6 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         else None,
     )
     gps = None
-    rows = data.rows
     if speed.channel is not None:
         column = speed.channel.name
         check_unit(spec, speed.channel, data.units.get(column), speed.unit, "speed.unit")
@@ -204,10 +240,10 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
             data.values[speed.longitude.name],
             source=str(spec.file),
             columns=(speed.latitude.name, speed.longitude.name),
-            rows=data.rows,
+            rows=rows,
         )
         speed_time, speed_mps = gps.time_s, gps.speed_mps
-        rows = np.asarray([row_name(data.rows, int(i)) for i in gps.record_index], dtype=np.int64)
+        rows = np.asarray([row_name(rows, int(i)) for i in gps.record_index], dtype=np.int64)
     preprocess.check_range(
         speed_mps,
         settings.max_speed_mps,
@@ -229,7 +265,7 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         max_gap_s=settings.max_speed_gap_s,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
-    return speed_time, speed_mps, data, column, gps
+    return speed_time, speed_mps, data, column, gps, quality
 
 
 def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[QualityRow]:

@@ -326,11 +326,13 @@ def build_signals(
     speed_gap_s: float = SPEED_GAP_S,
     min_stop_s: float = MIN_STOP_S,
     standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
+    invalid_V: dict[str, np.ndarray] | None = None,
 ) -> SignalsResult:
     """Put voltages and speed on the strain time base and integrate distance.
 
     Strain samples outside the time span of the speed record have no speed: they are dropped and
-    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts. Samples in
+    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts, those an
+    MDF file marks invalid (``invalid_V``, a mask per wheel with any) apart. Samples in
     speed gaps longer than ``speed_gap_s`` (s) and in stops of at least ``min_stop_s`` (s) below
     ``standstill_speed_mps`` (m/s) inside the drive are flagged.
 
@@ -382,16 +384,30 @@ def build_signals(
     }
     for wheel in schema.WHEELS:
         values = volts_V[wheel][keep]
+        invalid = (invalid_V or {}).get(wheel)
+        invalid = np.zeros(values.size, dtype=bool) if invalid is None else invalid[keep]
         rows.append(
             quality_row(
                 STAGE,
                 "missing voltage",
                 schema.volt(wheel),
-                np.isnan(values),
+                np.isnan(values) & ~invalid,
                 "flagged",
                 "empty cells, treated as missing downstream",
             )
         )
+        if invalid.any():
+            rows.append(
+                quality_row(
+                    STAGE,
+                    "invalid voltage",
+                    schema.volt(wheel),
+                    invalid,
+                    "flagged",
+                    "samples the MDF file marks invalid (invalidation bits), treated as missing "
+                    "downstream (the smoother bridges them)",
+                )
+            )
         frame[schema.volt(wheel)] = values
     return SignalsResult(pd.DataFrame(frame, columns=list(schema.SIGNALS_COLUMNS)), rows)
 

@@ -154,6 +154,9 @@ class SourceData:
     units: dict[str, str | None]
     rows: int | np.ndarray
     axis_name: str
+    #: Per channel with any, the samples an MDF file marks invalid (its invalidation bits);
+    #: their values are NaN.
+    invalid: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def row_name(rows: int | np.ndarray, index: int) -> int:
@@ -302,20 +305,32 @@ def _read_mdf(spec: SourceSpec, channels: list[ChannelSpec]) -> SourceData:
         axis: np.ndarray | None = None
         values: dict[str, np.ndarray] = {}
         units: dict[str, str | None] = {}
+        invalid: dict[str, np.ndarray] = {}
         first = ""
         for channel in channels:
             group, index = _mdf_location(spec, mdf, channel.name, channel.key)
-            signal = mdf.get(channel.name, group=group, index=index)
+            # asammdf drops invalid samples by default, which would shift the time base:
+            # keep every sample and its invalidation bit, the value made missing
+            signal = mdf.get(channel.name, group=group, index=index, ignore_invalidation_bits=True)
             samples = np.asarray(signal.samples)
             if samples.dtype.kind not in "fiub":
                 raise InputError(
                     str(spec.file), f"channel {channel.name}", "numeric samples", str(samples.dtype)
                 )
             values[channel.name] = samples.astype(float)
+            if signal.invalidation_bits is not None:
+                bits = np.asarray(signal.invalidation_bits, dtype=bool)
+                if bits.any():
+                    values[channel.name][bits] = np.nan
+                    invalid[channel.name] = bits
             units[channel.name] = signal.unit
             if spec.time is not None:
                 tg, ti = _mdf_location(spec, mdf, spec.time, f"{spec.key}.time")
-                time = np.asarray(mdf.get(spec.time, group=tg, index=ti).samples, dtype=float)
+                time = mdf.get(spec.time, group=tg, index=ti, ignore_invalidation_bits=True)
+                bits = time.invalidation_bits
+                time = np.asarray(time.samples, dtype=float)
+                if bits is not None:
+                    time[np.asarray(bits, dtype=bool)] = np.nan  # refused by row
                 time = time * spec.time_scale_s
             else:
                 time = np.asarray(signal.timestamps, dtype=float)
@@ -329,7 +344,7 @@ def _read_mdf(spec: SourceSpec, channels: list[ChannelSpec]) -> SourceData:
             axis = axis + start.astimezone(dt.UTC).timestamp()
     finally:
         mdf.close()
-    return SourceData(axis, values, units, 0, spec.time or "master time")
+    return SourceData(axis, values, units, 0, spec.time or "master time", invalid)
 
 
 def _tdms_channel(spec: SourceSpec, tdms, name: str, key: str):
