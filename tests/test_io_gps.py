@@ -239,3 +239,10 @@ def test_ingest_counts_a_gps_gap_and_lists_one_beyond_the_limit(tmp_path):
     assert rows.loc["GPS gap beyond limit", "action"] == "flagged"
     assert rows.loc["GPS gap beyond limit", "n_affected"] == inside
     assert "12-15.1 s (3.1 s, drive distance" in rows.loc["GPS gap beyond limit", "detail"]
+    (start, stop), *others = tight.gps_gaps_left_out_m
+    assert not others
+    distance = reference.signals["distance_m"].to_numpy()
+    time = reference.signals["time_s"].to_numpy()
+    assert abs(start - np.interp(12.0, time, distance)) < 2.0
+    assert abs(stop - np.interp(15.1, time, distance)) < 2.0
+    assert result.gps_gaps_left_out_m == ()

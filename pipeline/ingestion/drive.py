@@ -37,6 +37,10 @@ class IngestResult:
     signals: pd.DataFrame
     profile: pd.DataFrame
     quality: pd.DataFrame
+    #: Drive distance ranges (m, before alignment) of GPS gaps longer than
+    #: ``ingest.max_gps_gap_s``: the speed there is the smoother's guess, the sections over
+    #: them are not to be used (written as signals metadata ``gps_gaps_left_out_m``).
+    gps_gaps_left_out_m: tuple[tuple[float, float], ...] = ()
 
     @property
     def survey_range_m(self) -> tuple[float, float] | None:
@@ -165,7 +169,8 @@ def ingest_drive(
     gps_rows = [] if gps is None else gps_quality(gps, signals.signals, settings.max_gps_gap_s)
     profile = _read_profile(meta, settings, signals.signals, reference)
     quality = quality_frame([*signals.quality, *speed_rows, *gps_rows, *profile.quality])
-    return IngestResult(meta, signals.signals, profile.profile, quality)
+    left_out = () if gps is None else gaps_left_out_m(gps, signals.signals, settings.max_gps_gap_s)
+    return IngestResult(meta, signals.signals, profile.profile, quality, left_out)
 
 
 def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time):
@@ -266,6 +271,20 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         standstill_speed_mps=settings.standstill_speed_mps,
     )
     return speed_time, speed_mps, data, column, gps, quality
+
+
+def gaps_left_out_m(
+    gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float
+) -> tuple[tuple[float, float], ...]:
+    """Drive distance ranges (m) of the GPS gaps longer than ``max_gap_s`` (s)."""
+    time = signals[schema.TIME].to_numpy()
+    distance = signals[schema.DISTANCE].to_numpy()
+    out = []
+    for gap in gps.gaps:
+        if gap.duration_s > max_gap_s:
+            d0, d1 = np.interp([gap.start_s, gap.stop_s], time, distance)
+            out.append((float(d0), float(d1)))
+    return tuple(out)
 
 
 def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[QualityRow]:

@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import InputError
-from pipeline.io.sources import CsvOptions
+from pipeline.io.sources import CsvOptions, canonical_unit
 from pipeline.io.timestamps import looks_like_iso8601
 
 #: Cell texts read as a missing value, like an empty cell.
@@ -167,6 +167,9 @@ def read_columns(
                 hint = " (a decimal comma? set csv.decimal in drive.yaml)"
             elif looks_like_iso8601(cell):
                 hint = " (ISO 8601 text? set the source's time_format: iso8601 in drive.yaml)"
+            elif suffix in (".csv", ".txt") and row == 0 and canonical_unit(cell) is not None:
+                line = name(row)
+                hint = f" (a unit row? set csv.units_line: {line} in drive.yaml)"
             raise InputError(
                 str(path),
                 f"row {name(row)}, column {column}",

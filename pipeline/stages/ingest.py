@@ -32,7 +32,12 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         "vehicle": meta.vehicle_id,
         "date": meta.date.isoformat(),
     }
-    write_table(paths.table("signals", drive_id), result.signals, table_meta)
+    signals_meta = dict(table_meta)
+    if result.gps_gaps_left_out_m:
+        signals_meta["gps_gaps_left_out_m"] = ";".join(
+            f"{a:.6g}-{b:.6g}" for a, b in result.gps_gaps_left_out_m
+        )
+    write_table(paths.table("signals", drive_id), result.signals, signals_meta)
     survey = result.survey_range_m
     profile_meta = dict(table_meta)
     if survey is not None:

@@ -429,3 +429,29 @@
     - {op: set, key: speed.time_format, value: iso8601}
     - {op: set, key: speed.time_zone, value: CET}
   error: [drive.yaml, key speed.time_zone, "UTC or an offset like +01:00", "'CET'"]
+- id: speed_unit_row_without_units_line
+  # a logger's unit row under the header, drive.yaml not told
+  edits:
+    - {op: replace, file: speed.csv, old: "time_s,speed_kmh\n", new: "time_s,speed_kmh\ns,km/h\n", count: 1}
+  error: [speed.csv, "row 2, column time_s", a number, "'s' (a unit row? set csv.units_line: 2 in drive.yaml)"]
+
+# --- GPS track as the speed source (issue 16) -------------------------------------------
+- id: gps_tunnel_bridged
+  # 3.1 s of fixes lost (rows 12.1-15.0 s missing) with 1.5 m fix noise: bridged, counted
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  warning: [GPS gap bridged, speed_mps, 619 samples flagged]
+  quality: {check: GPS gap bridged, column: speed_mps, n_affected: 619}
+- id: gps_tunnel_beyond_limit
+  params: {ingest: {max_gps_gap_s: 2.0}}
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  warning: [GPS gap beyond limit, speed_mps, 619 samples flagged]
+  quality: {check: GPS gap beyond limit, column: speed_mps, n_affected: 619}
+- id: yaml_gps_smoothing_window_is_gone
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg, smoothing_s: 3}}
+  error: [drive.yaml, key speed.smoothing_s, "Kalman/RTS smoother", delete the key]
