@@ -156,3 +156,33 @@ def test_import_list_only_writes_nothing(tmp_path, capsys):
     assert main(argv) == 0
     assert "strain_FL" in capsys.readouterr().out
     assert not (root / "raw" / "drives" / "x").exists()
+
+
+def test_import_finds_iso8601_time_columns(tmp_path, capsys):
+    root = _repo(tmp_path)
+    start = np.datetime64("2026-12-01T08:30:00.000", "ms")
+    for name in ("strain", "speed"):
+        frame = pd.read_csv(BASE / f"{name}.csv")
+        ms = np.rint(frame["time_s"].to_numpy() * 1000).astype("int64").astype("timedelta64[ms]")
+        frame["time_s"] = [f"{s}Z" for s in np.datetime_as_string(start + ms, unit="ms")]
+        frame.rename(columns={"time_s": "timestamp"}).to_csv(tmp_path / f"{name}.csv", index=False)
+    files = [str(tmp_path / "strain.csv"), str(tmp_path / "speed.csv"), str(BASE / "road.csv")]
+    argv = ["--root", str(root), "import", *files, "--drive", "imp"]
+    assert main([*argv, "--vehicle", "sample-sedan", "--date", "2026-12-01"]) == 0
+    out = capsys.readouterr().out
+    # the strain rate from the parsed timestamps (epoch seconds in float64 resolve 0.24 us)
+    line = next(x for x in out.splitlines() if x.split()[:1] == ["FL_V"])
+    assert abs(float(line.split()[2]) - 200.0) < 0.01
+    drive_yaml = root / "raw" / "drives" / "imp" / "drive.yaml"
+    meta = yaml.safe_load(drive_yaml.read_text())
+    for key in ("strain", "speed"):
+        assert meta[key]["time"] == "timestamp"
+        assert meta[key]["time_format"] == "iso8601"
+        assert "time_unit" not in meta[key]
+    meta.pop("guessed")
+    drive_yaml.write_text(yaml.safe_dump(meta, sort_keys=False))
+    assert main(["--root", str(root), "validate", str(drive_yaml.parent)]) == 0
+    paths = Paths.at(root)
+    ours = ingest_drive(paths, "imp", IngestSettings(), plan=PLAN)
+    reference = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
+    pd.testing.assert_frame_equal(ours.signals, reference.signals, rtol=0, atol=1e-5)

@@ -79,7 +79,9 @@ def _source_common(inv, channel) -> dict:
     if inv.format in ("csv", "parquet"):
         out["time"] = inv.time_column
         unit = _time_unit(inv)
-        if unit != "s":
+        if getattr(inv, "time_format", "number") == "iso8601":
+            out["time_format"] = "iso8601"  # text timestamps; a zoneless one is taken as UTC
+        elif unit != "s":
             out["time_unit"] = unit
     elif inv.format == "tdms" and channel is not None and channel.time:
         out["time"] = channel.time

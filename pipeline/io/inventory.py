@@ -13,6 +13,7 @@ import pandas as pd
 
 from pipeline.errors import InputError
 from pipeline.io.sources import FORMATS, CsvOptions, canonical_unit
+from pipeline.io.timestamps import looks_like_iso8601, parse_iso8601
 
 _TIME_NAME = re.compile(r"^(time|t|zeit|timestamp|time_s|time_ms|t_s)(\b|_|\[|$)", re.IGNORECASE)
 _UNIT_SUFFIX = re.compile(r"[_\s\[(]([A-Za-z/°µ]+)[\])]?$")
@@ -40,6 +41,8 @@ class FileInventory:
     csv: CsvOptions | None = None
     time_column: str | None = None
     start_date: str | None = None
+    #: ``iso8601`` when the time column holds ISO 8601 text timestamps, else ``number``
+    time_format: str = "number"
 
 
 def unit_from_name(name: str) -> str:
@@ -141,15 +144,24 @@ def _table_inventory(path: Path, fmt: str) -> FileInventory:
             f.name: (f.metadata or {}).get(b"unit", b"").decode("utf-8", "replace") for f in schema
         }
     time = next((h for h in header if _TIME_NAME.match(h)), header[0])
-    columns = read_columns(path, header, allow_missing=True, options=options)
-    rate = _rate(columns.values[time])
-    length = len(columns.values[time])
+    columns = read_columns(path, header, allow_missing=True, options=options, text=(time,))
+    cells = columns.values[time]
+    time_format = "number"
+    if cells.size and looks_like_iso8601(str(cells[0])):
+        time_format = "iso8601"
+        times = parse_iso8601(
+            cells, source=str(path), column=time, rows=columns.rows, key="time_format"
+        )
+    else:
+        times = read_columns(path, [time], allow_missing=True, options=options).values[time]
+    rate = _rate(times)
+    length = len(times)
     channels = [
         ChannelInfo(None, h, units.get(h) or unit_from_name(h), rate, length, time)
         for h in header
         if h != time
     ]
-    return FileInventory(path, fmt, channels, options, time)
+    return FileInventory(path, fmt, channels, options, time, time_format=time_format)
 
 
 def _mdf_inventory(path: Path) -> FileInventory:
