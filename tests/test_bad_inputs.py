@@ -132,7 +132,10 @@ def _prepare(case: dict, tmp_path: Path) -> tuple[Path, list[str]]:
     if "params" in case:  # a case may change limits in params.yaml, section by section
         params = yaml.safe_load((root / "params.yaml").read_text())
         for section, values in case["params"].items():
-            params.setdefault(section, {}).update(values)
+            if isinstance(values, dict):
+                params.setdefault(section, {}).update(values)
+            else:  # a list (drives) is replaced
+                params[section] = values
         (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     for edit in case.get("edits", []):
         _apply(root / "raw" / "drives" / DRIVE, edit)

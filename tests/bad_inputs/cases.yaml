@@ -455,3 +455,17 @@
     - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
     - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg, smoothing_s: 3}}
   error: [drive.yaml, key speed.smoothing_s, "Kalman/RTS smoother", delete the key]
+
+# --- mistyped ids: the nearest existing one (issue 16) ----------------------------------
+- id: yaml_vehicle_typo
+  edits: [{op: set, key: vehicle, value: sample-sedn}]
+  error: [drive.yaml, key vehicle, "'sample-sedn'", "did you mean 'sample-sedan'?"]
+- id: yaml_gauge_typo
+  edits: [{op: set, key: strain.gauges.RL, value: G-RL-1}]
+  error: [drive.yaml, key strain.gauges.RL, "'G-RL-1'", "did you mean 'G-RL-01'?"]
+- id: params_drive_typo
+  # the drive id mistyped in params.yaml: params.yaml is named, not a missing drive.yaml
+  params: {drives: [tinny]}
+  command: args
+  args: [--root, "{root}", stage, ingest]
+  error: [params.yaml, key drives (entry 1), "raw/drives/tinny", no such folder, "did you mean 'tiny'?"]
