@@ -246,3 +246,24 @@ def test_ingest_counts_a_gps_gap_and_lists_one_beyond_the_limit(tmp_path):
     assert abs(start - np.interp(12.0, time, distance)) < 2.0
     assert abs(stop - np.interp(15.1, time, distance)) < 2.0
     assert result.gps_gaps_left_out_m == ()
+
+
+def test_a_long_track_fits_its_noise_on_blocks_spread_over_it():
+    # 20 min at 10 Hz (more fixes than one fit block): 5 min standing, then a varying speed
+    t = np.arange(0.0, 1200.0, 0.1)
+    v = np.where(t < 300.0, 0.0, np.clip((t - 300.0) / 10.0, 0.0, 1.0) * (18 + 4 * np.sin(t / 40)))
+    s = _distance(t, v)
+    rng = np.random.default_rng(21)
+    east = s + rng.normal(0.0, 2.0, t.size)
+    north = rng.normal(0.0, 2.0, t.size)
+    phi0 = np.radians(40.0)
+    m = A * (1 - E2) / (1 - E2 * np.sin(phi0) ** 2) ** 1.5
+    n = A / np.sqrt(1 - E2 * np.sin(phi0) ** 2)
+    lat = 40.0 + np.degrees(north / m)
+    lon = -3.7 + np.degrees(east / (n * np.cos(phi0)))
+    gps = gps_track_speed(t, lat, lon)
+    assert abs(gps.fix_noise_m - 2.0) < 0.1
+    assert np.max(gps.speed_mps[(t > 5.0) & (t < 295.0)]) < 0.1
+    moving = t > 320.0
+    assert abs(np.mean(gps.speed_mps[moving] - v[moving])) < 0.05
+    assert abs(_distance(t, gps.speed_mps)[-1] - s[-1]) / s[-1] < 0.003

@@ -39,8 +39,10 @@ GAP_FACTOR = 1.5
 #: Search range of log10(q / r), 1/s^3: from a car that barely accelerates to one that changes
 #: speed as fast as its fixes scatter.
 LOG_RATIO_RANGE = (-7.0, 5.0)
-#: Fixes the noise search uses at most (the first ones; the smoother then runs on all).
-FIT_MAX_FIXES = 20_000
+#: The noise search runs on at most this many blocks of this many fixes, spread evenly over
+#: the track (the smoother then runs on all).
+FIT_BLOCKS = 4
+FIT_BLOCK_FIXES = 2_000
 #: Lower limit on the fix noise sd (m): a noiseless (synthetic, rounded) track.
 MIN_FIX_NOISE_M = 1e-3
 #: Standstill detector: a window of this length (s) around each fix, at least this many fixes,
@@ -233,12 +235,30 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def _profile_loglik(grid, fix_at, east, north, log_ratio: float) -> float:
-    log_f, quad, count, _ = _filter(grid, fix_at, east, north, 10.0**log_ratio, keep=False)
+def _profile_loglik(blocks, log_ratio: float) -> float:
+    """Concentrated log-likelihood of ``log10(q / r)`` summed over independent blocks."""
+    log_f = quad = 0.0
+    count = 0
+    for grid, fix_at, east, north in blocks:
+        terms = _filter(grid, fix_at, east, north, 10.0**log_ratio, keep=False)
+        log_f, quad, count = log_f + terms[0], quad + terms[1], count + terms[2]
     if count == 0:
         return -math.inf
     r = quad / (2 * count)  # two axes per fix
     return -0.5 * (2 * log_f + 2 * count * math.log(max(r, 1e-300)) + 2 * count)
+
+
+def _fit_blocks(grid, fix_at, east, north):
+    """Blocks of fixes (grid, fix positions on it, east, north) the noise search runs on."""
+    n = fix_at.size
+    if n <= FIT_BLOCKS * FIT_BLOCK_FIXES:
+        return [(grid, fix_at, east, north)]
+    blocks = []
+    for start in np.linspace(0, n - FIT_BLOCK_FIXES, FIT_BLOCKS).astype(int):
+        stop = start + FIT_BLOCK_FIXES
+        g0, g1 = int(fix_at[start]), int(fix_at[stop - 1]) + 1
+        blocks.append((grid[g0:g1], fix_at[start:stop] - g0, east[start:stop], north[start:stop]))
+    return blocks
 
 
 def _golden_max(fun, low: float, high: float, tol: float = 0.02) -> float:
@@ -344,12 +364,8 @@ def gps_track_speed(
             )
         )
     # fit q/r on the first fixes (the likelihood's shape is set long before 20000 fixes)
-    m = min(fix_at.size, FIT_MAX_FIXES)
-    stop = int(fix_at[m - 1]) + 1
-    fit_grid, fit_at = grid[:stop], fix_at[:m]
-    log_ratio = _golden_max(
-        lambda x: _profile_loglik(fit_grid, fit_at, east[:m], north[:m], x), *LOG_RATIO_RANGE
-    )
+    blocks = _fit_blocks(grid, fix_at, east, north)
+    log_ratio = _golden_max(lambda x: _profile_loglik(blocks, x), *LOG_RATIO_RANGE)
     ratio = 10.0**log_ratio
     _, quad, count, _ = _filter(grid, fix_at, east, north, ratio, keep=False)
     r = max(quad / (2 * max(count, 1)), MIN_FIX_NOISE_M**2)
