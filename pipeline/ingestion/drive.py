@@ -19,7 +19,7 @@ from pipeline import schema
 from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
-from pipeline.ingestion.gps import GpsSpeed, gps_track_speed
+from pipeline.ingestion.gps import GpsSpeed, check_angle_unit, gps_track_speed
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.sources import SourceSpec, check_unit, read_source, row_name
@@ -142,7 +142,7 @@ def ingest_drive(
     del data
 
     speed_time, speed_mps, speed_data, speed_column, gps, speed_rows = _read_speed(
-        meta, settings, reference, strain_time
+        meta, settings, reference, strain_time, plan
     )
     preprocess.check_speed_plan(
         speed_mps,
@@ -173,7 +173,7 @@ def ingest_drive(
     return IngestResult(meta, signals.signals, profile.profile, quality, left_out)
 
 
-def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time):
+def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time, plan):
     speed = meta.speed
     spec = speed.source
     channels = [speed.channel] if speed.channel is not None else [speed.latitude, speed.longitude]
@@ -246,6 +246,18 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
             source=str(spec.file),
             columns=(speed.latitude.name, speed.longitude.name),
             rows=rows,
+        )
+        check_angle_unit(
+            gps,
+            data.axis,
+            data.values[speed.latitude.name],
+            data.values[speed.longitude.name],
+            classes_kmh=plan.classes_kmh,
+            tolerance_kmh=plan.tolerance_kmh,
+            standstill_speed_mps=settings.standstill_speed_mps,
+            source=str(spec.file),
+            columns=(speed.latitude.name, speed.longitude.name),
+            keys=("speed.latitude", "speed.longitude"),
         )
         speed_time, speed_mps = gps.time_s, gps.speed_mps
         rows = np.asarray([row_name(rows, int(i)) for i in gps.record_index], dtype=np.int64)

@@ -33,6 +33,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.ingestion.preprocess import local_enu_m
+from pipeline.units import KMH_PER_MPS
 
 #: A step between fixes longer than this many nominal intervals is a gap (fixes missing).
 GAP_FACTOR = 1.5
@@ -78,7 +79,8 @@ class GpsSpeed:
 
     ``time_s``: the fix times with the missing fixes inside gaps added at the nominal interval;
     ``speed_mps``: speed at those times; ``record_index``: the input row of the fix at or
-    before each time (for errors); ``still``: times found at a standstill (speed held at zero
+    before each time (for errors); ``max_abs_deg``: the largest absolute latitude and
+    longitude; ``still``: times found at a standstill (speed held at zero
     by a zero-velocity observation); ``fix_noise_m``: sd of the fix noise (m);
     ``accel_noise``: the acceleration noise density ``q`` (m^2/s^3); ``speed_sd_mps``: the
     smoothed speed's sd at each time (from ``P_v``).
@@ -90,21 +92,76 @@ class GpsSpeed:
     gaps: list[GpsGap]
     still: np.ndarray
     record_index: np.ndarray
+    max_abs_deg: tuple[float, float]
     fix_noise_m: float
     accel_noise: float
     interval_s: float
 
 
-def _check_degrees(values: np.ndarray, name: str, limit: float, source: str, column: str, rows):
-    bad = np.flatnonzero(np.isfinite(values) & ~(np.abs(values) <= limit))
+#: Degrees per radian, and the scale of loggers writing integer degrees (CAN, u-blox: 1e-7 deg).
+DEG_PER_RAD = 180.0 / math.pi
+INTEGER_DEGREES = 1e7
+
+
+def _check_degrees(values, name: str, limit: float, source: str, column: str, rows, key: str):
+    finite = np.isfinite(values)
+    bad = np.flatnonzero(finite & ~(np.abs(values) <= limit))
     if bad.size:
         row = int(rows[bad[0]]) if isinstance(rows, np.ndarray) else int(bad[0]) + rows
+        hint = ""
+        if np.all(np.abs(values[finite]) <= limit * INTEGER_DEGREES):
+            hint = (
+                f" (degrees x 1e7, as CAN and u-blox loggers write them? set {key}: "
+                f"{{name: {column}, gain: 1.0e-7}})"
+            )
         raise InputError(
             source,
             f"row {row}, column {column}",
             f"a {name} in degrees within [-{limit:g}, {limit:g}]",
-            f"{values[bad[0]]!r}",
+            f"{values[bad[0]]!r}{hint}",
         )
+
+
+def check_angle_unit(
+    gps: GpsSpeed,
+    time_s: np.ndarray,
+    latitude: np.ndarray,
+    longitude: np.ndarray,
+    *,
+    classes_kmh: tuple[float, ...],
+    tolerance_kmh: float,
+    standstill_speed_mps: float,
+    source: str,
+    columns: tuple[str, str],
+    keys: tuple[str, str],
+) -> None:
+    """Refuse a track in radians read as degrees: every fix within +-pi, and a top speed (95th
+    percentile while moving) off the speed plan that the same track in radians puts on a class
+    (read as degrees it is some 40-57 times too short, and no survey check catches a short
+    drive)."""
+    lat_max, lon_max = gps.max_abs_deg
+    if not classes_kmh or not (lat_max <= math.pi / 2 and lon_max <= math.pi):
+        return
+    top_kmh = _top_kmh(gps.speed_mps, standstill_speed_mps)
+    if min(classes_kmh) - tolerance_kmh <= top_kmh <= max(classes_kmh) + tolerance_kmh:
+        return
+    degrees = gps_track_speed(time_s, latitude * DEG_PER_RAD, longitude * DEG_PER_RAD)
+    alternative = _top_kmh(degrees.speed_mps, standstill_speed_mps)
+    if any(abs(alternative - c) <= tolerance_kmh for c in classes_kmh):
+        raise InputError(
+            source,
+            f"columns {columns[0]}, {columns[1]}",
+            f"a GPS track in degrees with a top speed near the speed plan {list(classes_kmh)} "
+            "km/h (params.yaml segmentation.speed_classes_kmh)",
+            f"{top_kmh:.3g} km/h, every fix within +-pi, {alternative:.3g} km/h in radians "
+            f"(latitude and longitude in radians? set {keys[0]} and {keys[1]} gain: "
+            f"{DEG_PER_RAD:.10g})",
+        )
+
+
+def _top_kmh(speed_mps: np.ndarray, standstill_speed_mps: float) -> float:
+    moving = speed_mps[speed_mps >= standstill_speed_mps]
+    return float(np.percentile(moving, 95)) * KMH_PER_MPS if moving.size else 0.0
 
 
 def _grid(time_s: np.ndarray, valid: np.ndarray, interval: float):
@@ -319,6 +376,7 @@ def gps_track_speed(
     source: str = "GPS",
     columns: tuple[str, str] = ("latitude", "longitude"),
     rows: int | np.ndarray = 0,
+    keys: tuple[str, str] = ("speed.latitude", "speed.longitude"),
 ) -> GpsSpeed:
     """Speed (m/s) of a GPS track by a constant-velocity RTS smoother on local east/north.
 
@@ -339,8 +397,8 @@ def gps_track_speed(
     """
     lat = np.asarray(latitude_deg, dtype=float)
     lon = np.asarray(longitude_deg, dtype=float)
-    _check_degrees(lat, "latitude", 90.0, source, columns[0], rows)
-    _check_degrees(lon, "longitude", 180.0, source, columns[1], rows)
+    _check_degrees(lat, "latitude", 90.0, source, columns[0], rows, keys[0])
+    _check_degrees(lon, "longitude", 180.0, source, columns[1], rows, keys[1])
     valid = np.isfinite(lat) & np.isfinite(lon)
     if valid.sum() < 3:
         raise InputError(
@@ -383,6 +441,7 @@ def gps_track_speed(
         record_index=np.flatnonzero(valid)[
             np.searchsorted(fix_at, np.arange(grid.size), side="right") - 1
         ],
+        max_abs_deg=(float(np.max(np.abs(lat[valid]))), float(np.max(np.abs(lon[valid])))),
         fix_noise_m=math.sqrt(r),
         accel_noise=ratio * r,
         interval_s=interval,

@@ -469,3 +469,18 @@
   command: args
   args: [--root, "{root}", stage, ingest]
   error: [params.yaml, key drives (entry 1), "raw/drives/tinny", no such folder, "did you mean 'tiny'?"]
+- id: gps_track_in_radians
+  # the logger writes latitude/longitude in radians; read as degrees the drive is ~50x too short
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: scale, file: gps.csv, column: lat_deg, factor: 0.017453292519943295}
+    - {op: scale, file: gps.csv, column: lon_deg, factor: 0.017453292519943295}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  error: [gps.csv, "columns lat_deg, lon_deg", a GPS track in degrees, "in radians", "set speed.latitude and speed.longitude gain: 57.29577951"]
+- id: gps_integer_degrees
+  # a CAN/u-blox logger's integer degrees x 1e7
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: scale, file: gps.csv, column: lat_deg, factor: 1.0e+7}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  error: [gps.csv, "row 2, column lat_deg", a latitude in degrees within, "degrees x 1e7", "set speed.latitude: {name: lat_deg, gain: 1.0e-7}"]
