@@ -20,7 +20,7 @@ from filterpy.kalman import KalmanFilter
 
 from pipeline.config import IngestSettings, load_config
 from pipeline.ingestion.drive import ingest_drive
-from pipeline.ingestion.gps import gps_track_speed
+from pipeline.ingestion.gps import MAX_INNOVATION_CORRELATION, gps_track_speed
 from pipeline.ingestion.preprocess import local_enu_m
 from pipeline.paths import Paths
 from pipeline.stages.ingest import speed_plan
@@ -87,8 +87,9 @@ def test_gps_speed_reads_zero_at_a_standstill_and_is_unbiased_while_moving(seed)
     gps = gps_track_speed(t, lat, lon)
     assert np.array_equal(gps.time_s, t)
     speed = gps.speed_mps
-    # the fix noise is found from the track itself
+    # the fix noise is found from the track itself, and is white
     assert abs(gps.fix_noise_m - 1.5) < 0.1
+    assert max(map(abs, gps.innovation_autocorrelation)) < 0.05
     # standing (not the second after braking ends): the issue's goal is < 0.1 m/s
     still = (t < 4.0) | (t > 111.0)
     assert np.max(speed[still]) < 0.1
@@ -226,6 +227,7 @@ def test_ingest_counts_a_gps_gap_and_lists_one_beyond_the_limit(tmp_path):
     assert abs(rows.loc["GPS gap bridged", "n_affected"] - inside) <= 2
     assert "longest 3.1 s" in rows.loc["GPS gap bridged", "detail"]
     assert rows.loc["GPS gap beyond limit", "action"] == "passed"
+    assert rows.loc["GPS fix noise correlated", "action"] == "passed"
     assert abs(rows.loc["GPS fix noise", "value"] - 1.5) < 0.3
     # standstills read as standstills (the issue's 0.6 m/s from 1.5 m noise hid them)
     still = reference.signals["speed_mps"].to_numpy() == 0.0
@@ -267,3 +269,32 @@ def test_a_long_track_fits_its_noise_on_blocks_spread_over_it():
     moving = t > 320.0
     assert abs(np.mean(gps.speed_mps[moving] - v[moving])) < 0.05
     assert abs(_distance(t, gps.speed_mps)[-1] - s[-1]) / s[-1] < 0.003
+
+
+@pytest.mark.parametrize("tau_s", [2.0, 10.0, 60.0])
+def test_time_correlated_fix_noise_is_detected(tau_s):
+    """Receivers' errors wander (multipath, atmosphere): a first-order Gauss-Markov error of
+    1.5 m sd, which the white-noise smoother takes partly for motion. The innovations'
+    autocorrelation shows it (white tracks above stay within 0.04)."""
+    t = np.arange(0.0, 300.0, 0.1)
+    v = np.interp(t, [0, 60, 80, 220, 240, 300], [0, 0, 20, 20, 0, 0])
+    s = _distance(t, v)
+    rng = np.random.default_rng(3)
+    a = np.exp(-0.1 / tau_s)
+
+    def wander():
+        x = np.empty(t.size)
+        x[0] = rng.normal(0.0, 1.5)
+        e = rng.normal(0.0, 1.5 * np.sqrt(1 - a * a), t.size)
+        for k in range(1, t.size):
+            x[k] = a * x[k - 1] + e[k]
+        return x
+
+    east, north = s + wander(), wander()
+    phi0 = np.radians(48.0)
+    m = A * (1 - E2) / (1 - E2 * np.sin(phi0) ** 2) ** 1.5
+    n = A / np.sqrt(1 - E2 * np.sin(phi0) ** 2)
+    gps = gps_track_speed(
+        t, 48.0 + np.degrees(north / m), 11.0 + np.degrees(east / (n * np.cos(phi0)))
+    )
+    assert max(map(abs, gps.innovation_autocorrelation)) > MAX_INNOVATION_CORRELATION

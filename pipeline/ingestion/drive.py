@@ -19,7 +19,12 @@ from pipeline import schema
 from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
-from pipeline.ingestion.gps import GpsSpeed, check_angle_unit, gps_track_speed
+from pipeline.ingestion.gps import (
+    MAX_INNOVATION_CORRELATION,
+    GpsSpeed,
+    check_angle_unit,
+    gps_track_speed,
+)
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
 from pipeline.io.sources import SourceSpec, check_unit, read_source, row_name
@@ -49,6 +54,14 @@ class IngestResult:
         if "survey covers from" not in rows.index:
             return None
         return float(rows["survey covers from"]), float(rows["survey covers to"])
+
+
+def _time_unit_check(spec: SourceSpec, key: str) -> tuple[str, str, dict[str, float]]:
+    """Key, declared value and alternatives of a source's time unit for the interval check
+    (ISO 8601 timestamps carry their unit: no other unit is offered)."""
+    if spec.time_format == "iso8601":
+        return f"{key}.time_format", "iso8601", {"iso8601": 1.0}
+    return f"{key}.time_unit", spec.time_unit, TIME_UNITS
 
 
 def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):
@@ -109,9 +122,7 @@ def ingest_drive(
             1.0 / settings.max_strain_rate_hz,
             1.0 / settings.min_strain_rate_hz,
             "strain",
-            "strain.time_unit",
-            spec.time_unit,
-            TIME_UNITS,
+            *_time_unit_check(spec, "strain"),
         )
         if spec.time is not None
         else None,
@@ -223,9 +234,7 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
             settings.min_speed_interval_s,
             settings.max_speed_interval_s,
             "speed",
-            "speed.time_unit",
-            spec.time_unit,
-            TIME_UNITS,
+            *_time_unit_check(spec, "speed"),
         )
         if spec.time is not None
         else None,
@@ -321,6 +330,9 @@ def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[
             f"{d0:.6g}-{d1:.6g} m, {gap.chord_m:.4g} m straight line)"
         )
     longest = max(short, key=lambda g: g.duration_s) if short else None
+    correlated = bool(
+        max(map(abs, gps.innovation_autocorrelation), default=0.0) > MAX_INNOVATION_CORRELATION
+    )
     rows = [
         measured_row(
             STAGE,
@@ -329,6 +341,19 @@ def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[
             gps.fix_noise_m,
             f"sd of the fix noise (m) fitted by the speed smoother (acceleration noise "
             f"{gps.accel_noise:.3g} m^2/s^3)",
+        ),
+        quality_row(
+            STAGE,
+            "GPS fix noise correlated",
+            schema.SPEED,
+            np.full(time.size, correlated),
+            "flagged",
+            "the track smoother's innovations have autocorrelation "
+            f"{' / '.join(f'{c:.2f}' for c in gps.innovation_autocorrelation)} at lags of 1 / 2 "
+            "fixes (white fix noise, as the smoother assumes: within "
+            f"+-{MAX_INNOVATION_CORRELATION:g}); correlated fix errors are taken partly for "
+            "motion, so standstills may read as moving and the distance runs long: use the "
+            "receiver's Doppler speed as speed.column if it logs one",
         ),
         quality_row(
             STAGE,

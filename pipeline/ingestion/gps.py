@@ -54,6 +54,8 @@ STILL_CHI2 = 9.21
 STILL_MIN_S = 1.0
 #: Shortest motion between two standstills (or a standstill and the record's end), s.
 MOVE_MIN_S = 2.0
+#: Largest |autocorrelation| of the innovations (lags 1, 2) of a track taken as white noise.
+MAX_INNOVATION_CORRELATION = 0.1
 #: Variance (in units of the fix noise variance, 1/s^2) of a zero-velocity observation.
 ZUPT_VARIANCE = 1e-8
 
@@ -96,6 +98,10 @@ class GpsSpeed:
     fix_noise_m: float
     accel_noise: float
     interval_s: float
+    #: Autocorrelation of the normalised innovations at lags of 1 and 2 fixes: near 0 when the
+    #: fix noise is white as the model assumes; beyond :data:`MAX_INNOVATION_CORRELATION` the
+    #: receiver's errors are correlated in time and taken partly for motion.
+    innovation_autocorrelation: tuple[float, ...] = (0.0, 0.0)
 
 
 #: Degrees per radian, and the scale of loggers writing integer degrees (CAN, u-blox: 1e-7 deg).
@@ -180,12 +186,13 @@ def _grid(time_s: np.ndarray, valid: np.ndarray, interval: float):
     return grid, index
 
 
-def _filter(grid, fix_at, east, north, ratio, *, keep: bool, still=None):
+def _filter(grid, fix_at, east, north, ratio, *, keep: bool, still=None, innovations=None):
     """Kalman filter in units of r (covariances divided by the fix noise variance).
 
     Returns the concentrated log-likelihood terms (sum of log F, sum of squared normalised
     innovations, count) and, with ``keep``, the predicted and filtered moments for the RTS pass.
-    ``still`` (bool per fix) adds a zero-velocity observation at the fixes of a standstill.
+    ``still`` (bool per fix) adds a zero-velocity observation at the fixes of a standstill;
+    ``innovations`` (shape (fixes, 2), NaN-filled) receives the normalised innovations.
     """
     zupt = np.zeros(fix_at.size, dtype=bool) if still is None else still
     n = grid.size
@@ -227,6 +234,9 @@ def _filter(grid, fix_at, east, north, ratio, *, keep: bool, still=None):
                 log_f += math.log(f)
                 quad += (de * de + dn * dn) / f
                 count += 1
+                if innovations is not None:
+                    root = math.sqrt(f)
+                    innovations[j, 0], innovations[j, 1] = de / root, dn / root
             pe, ve = pe + k0 * de, ve + k1 * de
             pn, vn = pn + k0 * dn, vn + k1 * dn
             p00, p01, p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
@@ -421,11 +431,13 @@ def gps_track_speed(
                 int(fix_at[k + 1] - fix_at[k] - 1),
             )
         )
-    # fit q/r on the first fixes (the likelihood's shape is set long before 20000 fixes)
     blocks = _fit_blocks(grid, fix_at, east, north)
     log_ratio = _golden_max(lambda x: _profile_loglik(blocks, x), *LOG_RATIO_RANGE)
     ratio = 10.0**log_ratio
-    _, quad, count, _ = _filter(grid, fix_at, east, north, ratio, keep=False)
+    innovations = np.full((fix_at.size, 2), np.nan)
+    _, quad, count, _ = _filter(
+        grid, fix_at, east, north, ratio, keep=False, innovations=innovations
+    )
     r = max(quad / (2 * max(count, 1)), MIN_FIX_NOISE_M**2)
     still = standstill_fixes(t_fix, east, north, r)
     _, _, _, moments = _filter(grid, fix_at, east, north, ratio, keep=True, still=still)
@@ -445,4 +457,24 @@ def gps_track_speed(
         fix_noise_m=math.sqrt(r),
         accel_noise=ratio * r,
         interval_s=interval,
+        innovation_autocorrelation=_autocorrelation(innovations, fix_at, (1, 2)),
     )
+
+
+def _autocorrelation(innovations: np.ndarray, fix_at: np.ndarray, lags) -> tuple[float, ...]:
+    """Autocorrelation of the normalised innovations at fix lags ``lags`` (pairs of fixes
+    with no gap between them, both axes pooled); 0 for a white-noise track."""
+    out = []
+    consecutive = np.diff(fix_at) == 1
+    for lag in lags:
+        ok = np.ones(max(fix_at.size - lag, 0), dtype=bool)
+        for k in range(lag):
+            ok &= consecutive[k : k + ok.size]
+        a, b = innovations[:-lag][ok], innovations[lag:][ok]
+        good = np.isfinite(a) & np.isfinite(b)
+        if good.sum() < 10:
+            out.append(0.0)
+            continue
+        a, b = a[good], b[good]
+        out.append(float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b))))
+    return tuple(out)
