@@ -16,9 +16,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from asammdf import MDF, Signal
 from filterpy.kalman import KalmanFilter
 
 from pipeline.config import IngestSettings, load_config
+from pipeline.errors import InputError
 from pipeline.ingestion.drive import ingest_drive
 from pipeline.ingestion.gps import MAX_INNOVATION_CORRELATION, gps_track_speed
 from pipeline.ingestion.preprocess import local_enu_m
@@ -298,3 +300,34 @@ def test_time_correlated_fix_noise_is_detected(tau_s):
         t, 48.0 + np.degrees(north / m), 11.0 + np.degrees(east / (n * np.cos(phi0)))
     )
     assert max(map(abs, gps.innovation_autocorrelation)) > MAX_INNOVATION_CORRELATION
+
+
+def test_mdf_gps_channels_in_radians_need_their_gain(tmp_path):
+    paths, reference = _gps_repository(tmp_path, noise_m=1.0)
+    folder = paths.drive_dir("tiny")
+    fixes = pd.read_csv(folder / "gps.csv")
+    mdf = MDF(version="4.10")
+    t = fixes["time_s"].to_numpy()
+    mdf.append(
+        [
+            Signal(np.radians(fixes["lat_deg"].to_numpy()), t, name="lat", unit="rad"),
+            Signal(np.radians(fixes["lon_deg"].to_numpy()), t, name="lon", unit="rad"),
+        ],
+        comment="gps",
+    )
+    mdf.save(folder / "gps.mf4", overwrite=True)
+    mdf.close()
+    meta = yaml.safe_load(paths.drive_yaml("tiny").read_text())
+    meta["speed"] = {"file": "gps.mf4", "latitude": "lat", "longitude": "lon"}
+    paths.drive_yaml("tiny").write_text(yaml.safe_dump(meta, sort_keys=False))
+    with pytest.raises(InputError) as caught:
+        ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
+    assert "gps.mf4, channel lat: expected a latitude in degrees" in str(caught.value)
+    assert "set speed.latitude: {name: lat, gain: 57.29577951}" in str(caught.value)
+    gain = float(np.degrees(1.0))
+    meta["speed"]["latitude"] = {"name": "lat", "gain": gain}
+    meta["speed"]["longitude"] = {"name": "lon", "gain": gain}
+    paths.drive_yaml("tiny").write_text(yaml.safe_dump(meta, sort_keys=False))
+    result = ingest_drive(paths, "tiny", IngestSettings(), plan=PLAN)
+    truth = reference.signals["distance_m"].to_numpy()
+    assert abs(result.signals["distance_m"].to_numpy()[-1] - truth[-1]) < 0.02 * truth[-1]

@@ -20,6 +20,7 @@ from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
 from pipeline.ingestion.gps import (
+    DEG_PER_RAD,
     MAX_INNOVATION_CORRELATION,
     GpsSpeed,
     check_angle_unit,
@@ -27,7 +28,7 @@ from pipeline.ingestion.gps import (
 )
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
-from pipeline.io.sources import SourceSpec, check_unit, read_source, row_name
+from pipeline.io.sources import SourceSpec, canonical_unit, check_unit, read_source, row_name
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
 from pipeline.units import SPEED_UNITS, TIME_UNITS
@@ -247,7 +248,17 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
     else:
         column = speed.latitude.name
         for channel in channels:
-            check_unit(spec, channel, data.units.get(channel.name), "deg", f"{channel.key}")
+            found = data.units.get(channel.name)
+            if canonical_unit(found) == "rad" and channel.gain == 1.0:
+                raise InputError(
+                    str(spec.file),
+                    f"channel {channel.name}",
+                    f"a {channel.key.split('.')[-1]} in degrees",
+                    f"the unit {found!r} in the file's channel metadata (set {channel.key}: "
+                    f"{{name: {channel.name}, gain: {DEG_PER_RAD:.10g}}})",
+                )
+            if canonical_unit(found) != "rad":
+                check_unit(spec, channel, found, "deg", f"{channel.key}")
         gps = gps_track_speed(
             speed_time,
             data.values[speed.latitude.name],

@@ -71,6 +71,9 @@ UNIT_ALIASES: dict[str, str] = {
     "°": "deg",
     "degree": "deg",
     "degrees": "deg",
+    "rad": "rad",
+    "radian": "rad",
+    "radians": "rad",
 }
 
 
