@@ -16,6 +16,15 @@ covariance ``P_v``, so ``|v|^2 - tr P_v`` is an unbiased estimate of the squared
 plain norm ``|v|`` reads ``sigma sqrt(pi/2)`` at a standstill (a Rayleigh mean), which with
 1.5 m fixes and a Savitzky-Golay window is the 0.6 m/s that hid every standstill; the
 correction leaves the moving speed unchanged (``tr P_v / 2 |v|`` is 1e-3 m/s at 10 m/s).
+Alone it still reads some 0.2 m/s at a standstill with 1.5 m fixes (the smoothed velocity's
+sd is 0.43 m/s there), so standstills are found by a zero-velocity test on the fixes
+(:func:`standstill_fixes`) and held at zero by a zero-velocity observation in the filter (as
+an inertial navigator's ZUPT); they then read below 0.1 m/s.
+
+The model's white fix noise is checked on the innovations: their autocorrelation at lags of 1
+and 2 fixes (:attr:`GpsSpeed.innovation_autocorrelation`) is near 0 for a white track and
+beyond :data:`MAX_INNOVATION_CORRELATION` for a receiver whose errors wander in time, which the
+smoother takes partly for motion (the caller flags it).
 
 Missing fixes (NaN latitude/longitude, or rows missing from the record: a tunnel) are gaps:
 the smoother predicts through them and its smoothed estimate interpolates the track between
