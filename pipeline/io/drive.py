@@ -13,13 +13,15 @@ The complete reference (every key, unit and default, one example per format) is 
       time: time_s                       # time column (MDF: master channel when left out;
                                          # TDMS: waveform timing when left out)
       time_unit: s                       # s | ms | us | ns   (default s)
+      # time_format: iso8601             # text timestamps (time_zone: +01:00 for zoneless ones)
       unit: V                            # V | mV
       channels: {FL: FL_V, FR: {name: FR_V, sign: -1}, RL: RL_V, RR: RR_V}
       gauges: {FL: G-FL-01, FR: G-FR-01, RL: G-RL-01, RR: G-RR-01}
     speed:
       file: speed.csv
       time: time_s
-      column: speed_kmh                  # or latitude/longitude (deg) of a GPS track
+      column: speed_kmh                  # or latitude/longitude (deg) of a GPS track (a
+                                         # Kalman/RTS track smoother gives its speed)
       unit: km/h                         # km/h | m/s | mph
       time_offset_s: 0.0                 # added to this source's times (clock offset)
     road:
