@@ -141,7 +141,8 @@ def test_the_smoother_is_the_kalman_rts_smoother_of_filterpy():
         xs, ps, _, _ = kf.rts_smoother(mean, cov)
         smoothed.append((xs[:, 1], ps[:, 1, 1]))
     (ve, pe), (vn, pn) = smoothed
-    reference = np.sqrt(np.maximum(ve**2 + vn**2 - pe - pn, 0.0))
+    # the variance across the direction of travel (east and north share it) removed
+    reference = np.sqrt(np.maximum(ve**2 + vn**2 - (pe + pn) / 2, 0.0))
     # filterpy starts from the first fix as a measured position: the first seconds differ
     settled = t > 6.0
     assert np.max(np.abs(gps.speed_mps[settled] - reference[settled])) < 1e-3

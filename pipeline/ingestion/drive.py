@@ -353,6 +353,16 @@ def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[
             f"sd of the fix noise (m) fitted by the speed smoother (acceleration noise "
             f"{gps.accel_noise:.3g} m^2/s^3)",
         ),
+        measured_row(
+            STAGE,
+            "GPS position sd",
+            schema.DISTANCE,
+            gps.position_sd_m,
+            "median sd (m) of the smoothed track's position: the drive distance from a GPS track "
+            "wanders by about this much over a few seconds, which blurs road features shorter "
+            "than a few times it in the measured-vs-simulated comparison (a wheel-speed or "
+            "Doppler speed channel does not)",
+        ),
         quality_row(
             STAGE,
             "GPS fix noise correlated",

@@ -11,15 +11,16 @@ with ``(w_p, w_v)`` the integral of white acceleration noise of spectral density
 concentrated out of the likelihood (its estimate is closed-form given ``q/r``) and ``q/r`` is
 found by a bounded search on the exact innovation likelihood, so neither is a tuning knob.
 
-The speed is ``sqrt(max(|v|^2 - tr P_v, 0))``: the smoothed velocity ``v`` has error
-covariance ``P_v``, so ``|v|^2 - tr P_v`` is an unbiased estimate of the squared speed. The
-plain norm ``|v|`` reads ``sigma sqrt(pi/2)`` at a standstill (a Rayleigh mean), which with
-1.5 m fixes and a Savitzky-Golay window is the 0.6 m/s that hid every standstill; the
-correction leaves the moving speed unchanged (``tr P_v / 2 |v|`` is 1e-3 m/s at 10 m/s).
-Alone it still reads some 0.2 m/s at a standstill with 1.5 m fixes (the smoothed velocity's
-sd is 0.43 m/s there), so standstills are found by a zero-velocity test on the fixes
-(:func:`standstill_fixes`) and held at zero by a zero-velocity observation in the filter (as
-an inertial navigator's ZUPT); they then read below 0.1 m/s.
+The speed is ``sqrt(max(|v|^2 - s^2, 0))``: the smoothed velocity ``v`` has an error of
+variance ``s^2`` on each axis (east and north share it), and the error across the direction
+of travel lengthens the plain norm by ``s^2 / 2 |v|`` on average (0.008 m/s at 11 m/s with
+1.5 m fixes: a distance 2.6 m short over 8 km when ``tr P_v = 2 s^2`` was removed instead);
+subtracting ``s^2`` removes that to second order. The plain norm also reads ``s sqrt(pi/2)``
+at a standstill (a Rayleigh mean), which with 1.5 m fixes and a Savitzky-Golay window was the
+0.6 m/s that hid every standstill (``s`` is 0.43 m/s here), so standstills are found by a
+zero-velocity test on the fixes (:func:`standstill_fixes`) and held at zero by a
+zero-velocity observation in the filter (as an inertial navigator's ZUPT); they then read
+below 0.1 m/s.
 
 The model's white fix noise is checked on the innovations: their autocorrelation at lags of 1
 and 2 fixes (:attr:`GpsSpeed.innovation_autocorrelation`) is near 0 for a white track and
@@ -107,6 +108,10 @@ class GpsSpeed:
     fix_noise_m: float
     accel_noise: float
     interval_s: float
+    #: Median sd (m) of the smoothed position along each axis: how well the track locates the
+    #: car, so how far its integrated distance may wander (it is not a drift, it does not
+    #: accumulate, but it varies over a few seconds of driving).
+    position_sd_m: float = float("nan")
     #: Autocorrelation of the normalised innovations at lags of 1 and 2 fixes: near 0 when the
     #: fix noise is white as the model assumes; beyond :data:`MAX_INNOVATION_CORRELATION` the
     #: receiver's errors are correlated in time and taken partly for motion.
@@ -265,7 +270,8 @@ def _filter(grid, fix_at, east, north, ratio, *, keep: bool, still=None, innovat
 
 def standstill_fixes(t: np.ndarray, east: np.ndarray, north: np.ndarray, r: float) -> np.ndarray:
     """Fixes at a standstill: no motion is found in a straight-line fit to the fixes within
-    ``STILL_WINDOW_S`` around each (a zero-velocity test, as for an inertial ZUPT).
+    ``STILL_WINDOW_S`` (or ``STILL_MIN_FIXES`` fix intervals, if longer) around each (a
+    zero-velocity test, as for an inertial ZUPT).
 
     The fitted east and north velocities have variance ``r / sum (t - mean t)^2``; their
     squared norm over that variance is chi-square(2) at a standstill. A fix is still when the
@@ -274,7 +280,9 @@ def standstill_fixes(t: np.ndarray, east: np.ndarray, north: np.ndarray, r: floa
     a false alarm of the test. With 1.5 m fixes at 10 Hz the fitted velocity's sd is 0.2 m/s, so
     1 m/s is always motion; a creep below about 0.5 m/s (under the standstill limit) can read 0.
     """
-    half = STILL_WINDOW_S / 2
+    # a window of at least STILL_MIN_FIXES fixes at the track's own rate (10 s at 1 Hz)
+    interval = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    half = max(STILL_WINDOW_S, STILL_MIN_FIXES * interval) / 2
     lo = np.searchsorted(t, t - half, side="left")
     hi = np.searchsorted(t, t + half, side="right")
     tc = t - t[0]
@@ -451,7 +459,7 @@ def gps_track_speed(
     still = standstill_fixes(t_fix, east, north, r)
     _, _, _, moments = _filter(grid, fix_at, east, north, ratio, keep=True, still=still)
     xs, ps = _rts(moments, np.diff(grid))
-    speed_sq = xs[:, 1] ** 2 + xs[:, 3] ** 2 - 2.0 * r * ps[:, 2]
+    speed_sq = xs[:, 1] ** 2 + xs[:, 3] ** 2 - r * ps[:, 2]
     speed = np.sqrt(np.maximum(speed_sq, 0.0))
     return GpsSpeed(
         time_s=grid,
@@ -467,6 +475,7 @@ def gps_track_speed(
         accel_noise=ratio * r,
         interval_s=interval,
         innovation_autocorrelation=_autocorrelation(innovations, fix_at, (1, 2)),
+        position_sd_m=float(np.median(np.sqrt(np.maximum(r * ps[:, 0], 0.0)))),
     )
 
 
