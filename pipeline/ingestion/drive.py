@@ -358,10 +358,20 @@ def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[
             "GPS position sd",
             schema.DISTANCE,
             gps.position_sd_m,
-            "median sd (m) of the smoothed track's position: the drive distance from a GPS track "
-            "wanders by about this much over a few seconds, which blurs road features shorter "
-            "than a few times it in the measured-vs-simulated comparison (a wheel-speed or "
-            "Doppler speed channel does not)",
+            "median sd (m) of the smoothed track's position",
+        ),
+        quality_row(
+            STAGE,
+            "distance from a GPS track",
+            schema.DISTANCE,
+            np.ones(time.size, dtype=bool),
+            "flagged",
+            f"the drive distance comes from a GPS track and wanders by about "
+            f"{gps.position_sd_m:.2g} m over a few seconds (the smoothed position's sd): "
+            "load statistics are unaffected, but the sample-by-sample alignment with the "
+            "survey, the measured-vs-simulated correlation and the identified car are degraded "
+            "at wavelengths of a few times that (wheel hop); a wheel-speed or Doppler speed "
+            "channel (speed.column) does not wander",
         ),
         quality_row(
             STAGE,
