@@ -12,6 +12,7 @@ stages:
       - pipeline/errors.py
       - pipeline/ingestion/__init__.py
       - pipeline/ingestion/drive.py
+      - pipeline/ingestion/gps.py
       - pipeline/ingestion/preprocess.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
@@ -19,6 +20,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/quality.py
@@ -55,6 +57,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/paths.py
       - pipeline/schema.py
       - pipeline/stages/__init__.py
@@ -85,6 +88,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -153,6 +157,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -213,6 +218,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -256,6 +262,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -310,6 +317,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/road/iri.py
@@ -349,6 +357,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -405,6 +414,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -473,6 +483,7 @@ stages:
       - pipeline/io/parquet.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/vehicle.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
@@ -522,6 +533,7 @@ stages:
       - pipeline/io/drive.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
+      - pipeline/io/timestamps.py
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/report/decimate.py

@@ -19,14 +19,22 @@ from pipeline import schema
 from pipeline.config import IngestSettings
 from pipeline.errors import InputError
 from pipeline.ingestion import preprocess
+from pipeline.ingestion.gps import (
+    DEG_PER_RAD,
+    MAX_INNOVATION_CORRELATION,
+    GpsSpeed,
+    check_angle_unit,
+    gps_track_speed,
+)
 from pipeline.io.drive import NO_ROAD, DriveMeta, read_drive_meta
 from pipeline.io.erd import read_erd
-from pipeline.io.sources import SourceSpec, check_unit, read_source
+from pipeline.io.sources import SourceSpec, canonical_unit, check_unit, read_source, row_name
 from pipeline.paths import Paths
-from pipeline.quality import QualityRow, quality_frame
+from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
 from pipeline.units import SPEED_UNITS, TIME_UNITS
 
 PROFILE_INTERVAL_M = 0.1
+STAGE = preprocess.STAGE
 
 
 @dataclass(frozen=True)
@@ -35,6 +43,10 @@ class IngestResult:
     signals: pd.DataFrame
     profile: pd.DataFrame
     quality: pd.DataFrame
+    #: Drive distance ranges (m, before alignment) of GPS gaps longer than
+    #: ``ingest.max_gps_gap_s``: the speed there is the smoother's guess, the sections over
+    #: them are not to be used (written as signals metadata ``gps_gaps_left_out_m``).
+    gps_gaps_left_out_m: tuple[tuple[float, float], ...] = ()
 
     @property
     def survey_range_m(self) -> tuple[float, float] | None:
@@ -43,6 +55,14 @@ class IngestResult:
         if "survey covers from" not in rows.index:
             return None
         return float(rows["survey covers from"]), float(rows["survey covers to"])
+
+
+def _time_unit_check(spec: SourceSpec, key: str) -> tuple[str, str, dict[str, float]]:
+    """Key, declared value and alternatives of a source's time unit for the interval check
+    (ISO 8601 timestamps carry their unit: no other unit is offered)."""
+    if spec.time_format == "iso8601":
+        return f"{key}.time_format", "iso8601", {"iso8601": 1.0}
+    return f"{key}.time_unit", spec.time_unit, TIME_UNITS
 
 
 def _relative_time(time: np.ndarray, spec: SourceSpec, reference: float | None, yaml: str):
@@ -103,14 +123,15 @@ def ingest_drive(
             1.0 / settings.max_strain_rate_hz,
             1.0 / settings.min_strain_rate_hz,
             "strain",
-            "strain.time_unit",
-            spec.time_unit,
-            TIME_UNITS,
+            *_time_unit_check(spec, "strain"),
         )
         if spec.time is not None
         else None,
     )
     volts = {}
+    invalid = {
+        w: data.invalid[c.name] for w, c in strain.channels.items() if c.name in data.invalid
+    }
     for wheel, channel in strain.channels.items():
         check_unit(spec, channel, data.units.get(channel.name), strain.unit, "strain.unit")
         volts[wheel] = data.values.pop(channel.name) * strain.volt_scale_V
@@ -132,8 +153,8 @@ def ingest_drive(
         )
     del data
 
-    speed_time, speed_mps, speed_data, speed_column = _read_speed(
-        meta, settings, reference, strain_time
+    speed_time, speed_mps, speed_data, speed_column, gps, speed_rows = _read_speed(
+        meta, settings, reference, strain_time, plan
     )
     preprocess.check_speed_plan(
         speed_mps,
@@ -154,36 +175,72 @@ def ingest_drive(
         speed_gap_s=settings.speed_gap_s,
         min_stop_s=settings.min_stop_s,
         standstill_speed_mps=settings.standstill_speed_mps,
+        invalid_V=invalid,
     )
     del volts, speed_data
+    gps_rows = [] if gps is None else gps_quality(gps, signals.signals, settings.max_gps_gap_s)
     profile = _read_profile(meta, settings, signals.signals, reference)
-    quality = quality_frame([*signals.quality, *profile.quality])
-    return IngestResult(meta, signals.signals, profile.profile, quality)
+    quality = quality_frame([*signals.quality, *speed_rows, *gps_rows, *profile.quality])
+    left_out = () if gps is None else gaps_left_out_m(gps, signals.signals, settings.max_gps_gap_s)
+    return IngestResult(meta, signals.signals, profile.profile, quality, left_out)
 
 
-def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time):
+def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_time, plan):
     speed = meta.speed
     spec = speed.source
     channels = [speed.channel] if speed.channel is not None else [speed.latitude, speed.longitude]
-    data = read_source(spec, channels)
+    # a GPS track may lack fixes (empty cells, invalid samples): a gap the smoother bridges
+    data = read_source(spec, channels, allow_missing=speed.channel is None)
     speed_time = _relative_time(data.axis, spec, reference, str(meta.source))
+    rows = data.rows
+    quality = []
+    if speed.channel is not None and speed.channel.name in data.invalid:
+        # samples an MDF file marks invalid leave the speed record (a gap, checked below)
+        bad = data.invalid[speed.channel.name]
+        quality.append(
+            quality_row(
+                STAGE,
+                "invalid speed sample",
+                schema.SPEED,
+                bad,
+                "dropped",
+                "speed samples the MDF file marks invalid (invalidation bits), left out of the "
+                "speed record (speed interpolated across them)",
+            )
+        )
+        kept = np.flatnonzero(~bad)
+        speed_time = speed_time[kept]
+        data.values[speed.channel.name] = data.values[speed.channel.name][kept]
+        rows = np.asarray([row_name(data.rows, int(i)) for i in kept], dtype=np.int64)
+    for channel in (speed.latitude, speed.longitude):
+        if channel is not None and channel.name in data.invalid:
+            quality.append(
+                quality_row(
+                    STAGE,
+                    "invalid GPS fix",
+                    schema.SPEED,
+                    data.invalid[channel.name],
+                    "dropped",
+                    f"GPS samples of {channel.name} the MDF file marks invalid (invalidation "
+                    "bits): missing fixes, bridged by the track smoother as gaps",
+                )
+            )
     preprocess.check_time_axis(
         speed_time,
         source=str(spec.file),
         column=data.axis_name,
-        row_offset=data.rows,
-        max_jitter=None if speed.channel is not None else settings.max_sample_interval_jitter,
+        row_offset=rows,
+        max_jitter=None,
         intervals=preprocess.IntervalCheck(
             settings.min_speed_interval_s,
             settings.max_speed_interval_s,
             "speed",
-            "speed.time_unit",
-            spec.time_unit,
-            TIME_UNITS,
+            *_time_unit_check(spec, "speed"),
         )
         if spec.time is not None
         else None,
     )
+    gps = None
     if speed.channel is not None:
         column = speed.channel.name
         check_unit(spec, speed.channel, data.units.get(column), speed.unit, "speed.unit")
@@ -191,20 +248,45 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
     else:
         column = speed.latitude.name
         for channel in channels:
-            check_unit(spec, channel, data.units.get(channel.name), "deg", f"{channel.key}")
-        speed_mps = preprocess.gps_speed(
+            found = data.units.get(channel.name)
+            if canonical_unit(found) == "rad" and channel.gain == 1.0:
+                raise InputError(
+                    str(spec.file),
+                    f"channel {channel.name}",
+                    f"a {channel.key.split('.')[-1]} in degrees",
+                    f"the unit {found!r} in the file's channel metadata (set {channel.key}: "
+                    f"{{name: {channel.name}, gain: {DEG_PER_RAD:.10g}}})",
+                )
+            if canonical_unit(found) != "rad":
+                check_unit(spec, channel, found, "deg", f"{channel.key}")
+        gps = gps_track_speed(
             speed_time,
             data.values[speed.latitude.name],
             data.values[speed.longitude.name],
-            smoothing_s=speed.smoothing_s,
             source=str(spec.file),
+            columns=(speed.latitude.name, speed.longitude.name),
+            rows=rows,
         )
+        check_angle_unit(
+            gps,
+            data.axis,
+            data.values[speed.latitude.name],
+            data.values[speed.longitude.name],
+            classes_kmh=plan.classes_kmh,
+            tolerance_kmh=plan.tolerance_kmh,
+            standstill_speed_mps=settings.standstill_speed_mps,
+            source=str(spec.file),
+            columns=(speed.latitude.name, speed.longitude.name),
+            keys=("speed.latitude", "speed.longitude"),
+        )
+        speed_time, speed_mps = gps.time_s, gps.speed_mps
+        rows = np.asarray([row_name(rows, int(i)) for i in gps.record_index], dtype=np.int64)
     preprocess.check_range(
         speed_mps,
         settings.max_speed_mps,
         source=str(spec.file),
         column=column,
-        row_offset=data.rows,
+        row_offset=rows,
         what="a speed in m/s after unit conversion",
         lower=0.0,
     )
@@ -215,12 +297,121 @@ def _read_speed(meta: DriveMeta, settings: IngestSettings, reference, strain_tim
         source=str(spec.file),
         time_column=data.axis_name,
         speed_column=column,
-        row_offset=data.rows,
+        row_offset=rows,
         min_overlap=settings.min_speed_overlap,
         max_gap_s=settings.max_speed_gap_s,
         standstill_speed_mps=settings.standstill_speed_mps,
     )
-    return speed_time, speed_mps, data, column
+    return speed_time, speed_mps, data, column, gps, quality
+
+
+def gaps_left_out_m(
+    gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float
+) -> tuple[tuple[float, float], ...]:
+    """Drive distance ranges (m) of the GPS gaps longer than ``max_gap_s`` (s)."""
+    time = signals[schema.TIME].to_numpy()
+    distance = signals[schema.DISTANCE].to_numpy()
+    out = []
+    for gap in gps.gaps:
+        if gap.duration_s > max_gap_s:
+            d0, d1 = np.interp([gap.start_s, gap.stop_s], time, distance)
+            out.append((float(d0), float(d1)))
+    return tuple(out)
+
+
+def gps_quality(gps: GpsSpeed, signals: pd.DataFrame, max_gap_s: float) -> list[QualityRow]:
+    """Quality rows of a GPS speed: the fitted fix noise, and the strain samples inside gaps
+    (fixes lost, e.g. in a tunnel), bridged up to ``max_gap_s`` (s) and beyond it listed with
+    their drive distance so that the sections over them can be left out."""
+    time = signals[schema.TIME].to_numpy()
+    distance = signals[schema.DISTANCE].to_numpy()
+    bridged = np.zeros(time.size, dtype=bool)
+    beyond = np.zeros(time.size, dtype=bool)
+    short, listed = [], []
+    for gap in gps.gaps:
+        inside = (time > gap.start_s) & (time < gap.stop_s)
+        if gap.duration_s <= max_gap_s:
+            bridged |= inside
+            short.append(gap)
+            continue
+        beyond |= inside
+        d0, d1 = np.interp([gap.start_s, gap.stop_s], time, distance)
+        listed.append(
+            f"{gap.start_s:.6g}-{gap.stop_s:.6g} s ({gap.duration_s:.3g} s, drive distance "
+            f"{d0:.6g}-{d1:.6g} m, {gap.chord_m:.4g} m straight line)"
+        )
+    longest = max(short, key=lambda g: g.duration_s) if short else None
+    correlated = bool(
+        max(map(abs, gps.innovation_autocorrelation), default=0.0) > MAX_INNOVATION_CORRELATION
+    )
+    rows = [
+        measured_row(
+            STAGE,
+            "GPS fix noise",
+            schema.SPEED,
+            gps.fix_noise_m,
+            f"sd of the fix noise (m) fitted by the speed smoother (acceleration noise "
+            f"{gps.accel_noise:.3g} m^2/s^3)",
+        ),
+        measured_row(
+            STAGE,
+            "GPS position sd",
+            schema.DISTANCE,
+            gps.position_sd_m,
+            "median sd (m) of the smoothed track's position",
+        ),
+        quality_row(
+            STAGE,
+            "distance from a GPS track",
+            schema.DISTANCE,
+            np.ones(time.size, dtype=bool),
+            "flagged",
+            f"the drive distance comes from a GPS track and wanders by about "
+            f"{gps.position_sd_m:.2g} m over a few seconds (the smoothed position's sd): "
+            "load statistics are unaffected, but the sample-by-sample alignment with the "
+            "survey, the measured-vs-simulated correlation and the identified car are degraded "
+            "at wavelengths of a few times that (wheel hop); a wheel-speed or Doppler speed "
+            "channel (speed.column) does not wander",
+        ),
+        quality_row(
+            STAGE,
+            "GPS fix noise correlated",
+            schema.SPEED,
+            np.full(time.size, correlated),
+            "flagged",
+            "the track smoother's innovations have autocorrelation "
+            f"{' / '.join(f'{c:.2f}' for c in gps.innovation_autocorrelation)} at lags of 1 / 2 "
+            "fixes (white fix noise, as the smoother assumes: within "
+            f"+-{MAX_INNOVATION_CORRELATION:g}); correlated fix errors are taken partly for "
+            "motion, so standstills may read as moving and the distance runs long: use the "
+            "receiver's Doppler speed as speed.column if it logs one",
+        ),
+        quality_row(
+            STAGE,
+            "GPS gap bridged",
+            schema.SPEED,
+            bridged,
+            "flagged",
+            f"strain samples in {len(short)} GPS gaps of at most {max_gap_s:g} s "
+            "(ingest.max_gps_gap_s), speed interpolated by the track smoother"
+            + (
+                f"; longest {longest.duration_s:.3g} s, {longest.chord_m:.4g} m straight line"
+                if longest
+                else ""
+            ),
+        ),
+        quality_row(
+            STAGE,
+            "GPS gap beyond limit",
+            schema.SPEED,
+            beyond,
+            "flagged",
+            f"strain samples in GPS gaps longer than {max_gap_s:g} s (ingest.max_gps_gap_s), "
+            "not to be used (distance across them is the smoother's guess): "
+            + ("; ".join(listed) if listed else "none"),
+        ),
+    ]
+    return rows
 
 
 def _read_road(meta: DriveMeta, reference):

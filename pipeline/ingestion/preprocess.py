@@ -326,11 +326,13 @@ def build_signals(
     speed_gap_s: float = SPEED_GAP_S,
     min_stop_s: float = MIN_STOP_S,
     standstill_speed_mps: float = schema.STANDSTILL_SPEED_MPS,
+    invalid_V: dict[str, np.ndarray] | None = None,
 ) -> SignalsResult:
     """Put voltages and speed on the strain time base and integrate distance.
 
     Strain samples outside the time span of the speed record have no speed: they are dropped and
-    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts. Samples in
+    counted. Missing voltages (NaN) are kept as NaN and counted as flagged dropouts, those an
+    MDF file marks invalid (``invalid_V``, a mask per wheel with any) apart. Samples in
     speed gaps longer than ``speed_gap_s`` (s) and in stops of at least ``min_stop_s`` (s) below
     ``standstill_speed_mps`` (m/s) inside the drive are flagged.
 
@@ -382,16 +384,30 @@ def build_signals(
     }
     for wheel in schema.WHEELS:
         values = volts_V[wheel][keep]
+        invalid = (invalid_V or {}).get(wheel)
+        invalid = np.zeros(values.size, dtype=bool) if invalid is None else invalid[keep]
         rows.append(
             quality_row(
                 STAGE,
                 "missing voltage",
                 schema.volt(wheel),
-                np.isnan(values),
+                np.isnan(values) & ~invalid,
                 "flagged",
                 "empty cells, treated as missing downstream",
             )
         )
+        if invalid.any():
+            rows.append(
+                quality_row(
+                    STAGE,
+                    "invalid voltage",
+                    schema.volt(wheel),
+                    invalid,
+                    "flagged",
+                    "samples the MDF file marks invalid (invalidation bits), treated as missing "
+                    "downstream (the smoother bridges them)",
+                )
+            )
         frame[schema.volt(wheel)] = values
     return SignalsResult(pd.DataFrame(frame, columns=list(schema.SIGNALS_COLUMNS)), rows)
 
@@ -620,56 +636,6 @@ def local_enu_m(latitude_deg: np.ndarray, longitude_deg: np.ndarray) -> tuple[np
     east = -np.sin(lon0) * dx + np.cos(lon0) * dy
     north = -np.sin(lat0) * np.cos(lon0) * dx - np.sin(lat0) * np.sin(lon0) * dy + np.cos(lat0) * dz
     return east, north
-
-
-def gps_speed(
-    time_s: np.ndarray,
-    latitude_deg: np.ndarray,
-    longitude_deg: np.ndarray,
-    *,
-    smoothing_s: float,
-    source: str = "GPS",
-    column: str = "latitude",
-) -> np.ndarray:
-    """Ground speed (m/s) of a GPS track: the derivative of the smoothed local ENU track.
-
-    East and north are fitted by a local quadratic (Savitzky-Golay) over ``smoothing_s`` (s) at
-    the track's median interval, and the speed is the norm of the fitted velocity. A window
-    much longer than the fix interval averages the fix noise away (summing the lengths of the
-    noisy chords instead would overestimate the distance); one much longer than the speed
-    changes would smooth braking away. Fixes must come at a steady rate.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Speed in m/s at each fix.
-    """
-    from scipy.signal import savgol_filter
-
-    for name, values, limit in (
-        ("latitude", latitude_deg, 90.0),
-        ("longitude", longitude_deg, 180.0),
-    ):
-        bad = np.flatnonzero(~(np.abs(values) <= limit))
-        if bad.size:
-            raise InputError(
-                source,
-                f"row {int(bad[0])}, {name}",
-                f"a {name} in degrees within [-{limit:g}, {limit:g}]",
-                f"{values[bad[0]]!r}",
-            )
-    east, north = local_enu_m(latitude_deg, longitude_deg)
-    interval = float(np.median(np.diff(time_s)))
-    window = max(round(smoothing_s / interval), 1) | 1
-    window = min(window, time_s.size if time_s.size % 2 else time_s.size - 1)
-    if window < 5:
-        ve = np.gradient(east, time_s)
-        vn = np.gradient(north, time_s)
-    else:
-        # derivative per sample of the fitted quadratic, in m per fix interval
-        ve = savgol_filter(east, window, 2, deriv=1, mode="interp") / interval
-        vn = savgol_filter(north, window, 2, deriv=1, mode="interp") / interval
-    return np.hypot(ve, vn)
 
 
 def check_speed_plan(

@@ -13,13 +13,15 @@ The complete reference (every key, unit and default, one example per format) is 
       time: time_s                       # time column (MDF: master channel when left out;
                                          # TDMS: waveform timing when left out)
       time_unit: s                       # s | ms | us | ns   (default s)
+      # time_format: iso8601             # text timestamps (time_zone: +01:00 for zoneless ones)
       unit: V                            # V | mV
       channels: {FL: FL_V, FR: {name: FR_V, sign: -1}, RL: RL_V, RR: RR_V}
       gauges: {FL: G-FL-01, FR: G-FR-01, RL: G-RL-01, RR: G-RR-01}
     speed:
       file: speed.csv
       time: time_s
-      column: speed_kmh                  # or latitude/longitude (deg) of a GPS track
+      column: speed_kmh                  # or latitude/longitude (deg) of a GPS track (a
+                                         # Kalman/RTS track smoother gives its speed)
       unit: km/h                         # km/h | m/s | mph
       time_offset_s: 0.0                 # added to this source's times (clock offset)
     road:
@@ -53,6 +55,7 @@ from typing import Any
 
 from pipeline.errors import InputError, did_you_mean
 from pipeline.io.sources import FORMATS, ChannelSpec, CsvOptions, SourceSpec
+from pipeline.io.timestamps import zone_offset_s
 from pipeline.io.yaml import read_yaml
 from pipeline.paths import Paths, check_id
 from pipeline.schema import TRACKS, WHEELS
@@ -66,9 +69,6 @@ NOT_SIMULATED = (
     "not simulated: the drive has no road input, and a simulation over the road estimated "
     "from the same wheel loads would only return those loads (circular)"
 )
-
-#: Default smoothing window of a GPS track before its speed is taken, s.
-GPS_SMOOTHING_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,6 @@ class SpeedSource:
     speed_scale_mps: float
     latitude: ChannelSpec | None = None
     longitude: ChannelSpec | None = None
-    smoothing_s: float = GPS_SMOOTHING_S
 
     @property
     def file(self) -> Path:
@@ -145,10 +144,26 @@ _TOP_KEYS = {
     "road",
     "guessed",
 }
-_SOURCE_KEYS = {"file", "format", "time", "time_unit", "time_offset_s", "epoch", "group", "csv"}
+_SOURCE_KEYS = {
+    "file",
+    "format",
+    "time",
+    "time_unit",
+    "time_format",
+    "time_zone",
+    "time_offset_s",
+    "epoch",
+    "group",
+    "csv",
+}
 _STRAIN_KEYS = _SOURCE_KEYS | {"unit", "channels", "gauges"}
 _SPEED_KEYS = _SOURCE_KEYS | {"column", "unit", "latitude", "longitude", "smoothing_s"}
-_ROAD_KEYS = (_SOURCE_KEYS - {"time", "time_unit"}) | {"axis", "axis_unit", "unit", "tracks"}
+_ROAD_KEYS = (_SOURCE_KEYS - {"time", "time_unit", "time_format", "time_zone"}) | {
+    "axis",
+    "axis_unit",
+    "unit",
+    "tracks",
+}
 _CSV_KEYS = {
     "delimiter",
     "decimal",
@@ -350,6 +365,7 @@ class _Reader:
             raise InputError(self.source, f"key {key}.time", "a value", "nothing")
         group = data.get("group")
         unit, scale = self.unit(data, "time_unit", f"{key}.time_unit", TIME_UNITS, "s")
+        time_format, zone, epoch = self.time_format(data, key, fmt)
         return SourceSpec(
             key=key,
             file=file,
@@ -359,10 +375,61 @@ class _Reader:
             time_scale_s=scale,
             time_unit=unit,
             time_offset_s=self.number(data, "time_offset_s", f"{key}.time_offset_s", 0.0),
-            epoch=self.flag(data, "epoch", f"{key}.epoch"),
+            epoch=epoch,
             group=None if group is None else str(group),
             csv=self.csv_options(data.get("csv"), f"{key}.csv"),
+            time_format=time_format,
+            time_zone_s=zone,
         )
+
+    def time_format(self, data: dict, key: str, fmt: str) -> tuple[str, float, bool]:
+        """``time_format``, the zone offset (s) of ``time_zone`` and whether times are epoch."""
+        value = data.get("time_format", "number")
+        if value not in ("number", "iso8601"):
+            raise InputError(
+                self.source, f"key {key}.time_format", "'number' or 'iso8601'", repr(value)
+            )
+        epoch = self.flag(data, "epoch", f"{key}.epoch")
+        if value == "number":
+            if "time_zone" in data:
+                raise InputError(
+                    self.source,
+                    f"key {key}.time_zone",
+                    f"no time_zone: it applies to {key}.time_format: iso8601 only",
+                    repr(data["time_zone"]),
+                )
+            return value, 0.0, epoch
+        if fmt not in ("csv", "parquet") or "time" not in data:
+            raise InputError(
+                self.source,
+                f"key {key}.time_format",
+                f"iso8601 only for a time column of a CSV or Parquet file ({key}.time)",
+                f"format {fmt}" + ("" if "time" in data else f" without {key}.time"),
+            )
+        if "epoch" in data and not epoch:
+            raise InputError(
+                self.source,
+                f"key {key}.epoch",
+                "true or absent: ISO 8601 timestamps are absolute times (delete the key)",
+                "false",
+            )
+        if data.get("time_unit", "s") != "s":
+            raise InputError(
+                self.source,
+                f"key {key}.time_unit",
+                "s or absent: ISO 8601 timestamps carry their own unit (delete the key)",
+                repr(data["time_unit"]),
+            )
+        zone_text = data.get("time_zone", "UTC")
+        zone = zone_offset_s(str(zone_text))
+        if zone is None:
+            raise InputError(
+                self.source,
+                f"key {key}.time_zone",
+                "UTC or an offset like +01:00 (of timestamps written without a zone)",
+                repr(zone_text),
+            )
+        return value, zone, True
 
 
 def read_drive_meta(paths: Paths, drive_id: str) -> DriveMeta:
@@ -497,9 +564,15 @@ def _speed_source(reader: _Reader, paths: Paths, drive_id: str, speed: dict) -> 
             "'deg' for a GPS track (or leave it out)",
             repr(speed["unit"]),
         )
-    smoothing = reader.number(speed, "smoothing_s", "speed.smoothing_s", GPS_SMOOTHING_S)
-    if smoothing < 0:
-        raise InputError(reader.source, "key speed.smoothing_s", "a window >= 0 s", repr(smoothing))
+    if "smoothing_s" in speed:
+        # the window of the former Savitzky-Golay speed; the smoother now fits its own noise
+        raise InputError(
+            reader.source,
+            "key speed.smoothing_s",
+            "no smoothing window (the GPS speed comes from a Kalman/RTS smoother fitted to the "
+            "track's own fix noise; delete the key)",
+            repr(speed["smoothing_s"]),
+        )
     return SpeedSource(
         spec,
         None,
@@ -507,7 +580,6 @@ def _speed_source(reader: _Reader, paths: Paths, drive_id: str, speed: dict) -> 
         1.0,
         latitude=reader.channel(speed["latitude"], "speed.latitude"),
         longitude=reader.channel(speed["longitude"], "speed.longitude"),
-        smoothing_s=smoothing,
     )
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.io.timestamps import parse_iso8601
 
 FORMATS: dict[str, str] = {
     ".csv": "csv",
@@ -70,6 +71,9 @@ UNIT_ALIASES: dict[str, str] = {
     "°": "deg",
     "degree": "deg",
     "degrees": "deg",
+    "rad": "rad",
+    "radian": "rad",
+    "radians": "rad",
 }
 
 
@@ -132,6 +136,10 @@ class SourceSpec:
     epoch: bool = False
     group: str | None = None
     csv: CsvOptions = field(default_factory=CsvOptions)
+    #: ``number`` (times in ``time_unit``) or ``iso8601`` (text timestamps, epoch implied)
+    time_format: str = "number"
+    #: Seconds east of UTC of ISO 8601 timestamps written without a zone (``time_zone``).
+    time_zone_s: float = 0.0
 
 
 @dataclass
@@ -149,6 +157,9 @@ class SourceData:
     units: dict[str, str | None]
     rows: int | np.ndarray
     axis_name: str
+    #: Per channel with any, the samples an MDF file marks invalid (its invalidation bits);
+    #: their values are NaN.
+    invalid: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def row_name(rows: int | np.ndarray, index: int) -> int:
@@ -201,10 +212,28 @@ def _read_table(spec: SourceSpec, channels: list[ChannelSpec], allow_missing: bo
             spec.yaml, f"key {spec.key}.time", "the name of the time column", "nothing"
         )
     names = [spec.time, *(c.name for c in channels if c.name != spec.time)]
-    table = read_columns(spec.file, names, allow_missing=allow_missing, options=spec.csv)
+    iso = spec.time_format == "iso8601"
+    table = read_columns(
+        spec.file,
+        names,
+        allow_missing=allow_missing,
+        options=spec.csv,
+        text=(spec.time,) if iso else (),
+    )
     values = {c.name: table.values[c.name] for c in channels}
+    if iso:
+        axis = parse_iso8601(
+            table.values[spec.time],
+            source=str(spec.file),
+            column=spec.time,
+            rows=table.rows,
+            key=f"{spec.key}.time_format",
+            zone_s=spec.time_zone_s,
+        )
+    else:
+        axis = table.values[spec.time] * spec.time_scale_s
     return SourceData(
-        axis=table.values[spec.time] * spec.time_scale_s,
+        axis=axis,
         values=values,
         units={c.name: table.units.get(c.name) for c in channels},
         rows=table.rows,
@@ -279,20 +308,32 @@ def _read_mdf(spec: SourceSpec, channels: list[ChannelSpec]) -> SourceData:
         axis: np.ndarray | None = None
         values: dict[str, np.ndarray] = {}
         units: dict[str, str | None] = {}
+        invalid: dict[str, np.ndarray] = {}
         first = ""
         for channel in channels:
             group, index = _mdf_location(spec, mdf, channel.name, channel.key)
-            signal = mdf.get(channel.name, group=group, index=index)
+            # asammdf drops invalid samples by default, which would shift the time base:
+            # keep every sample and its invalidation bit, the value made missing
+            signal = mdf.get(channel.name, group=group, index=index, ignore_invalidation_bits=True)
             samples = np.asarray(signal.samples)
             if samples.dtype.kind not in "fiub":
                 raise InputError(
                     str(spec.file), f"channel {channel.name}", "numeric samples", str(samples.dtype)
                 )
             values[channel.name] = samples.astype(float)
+            if signal.invalidation_bits is not None:
+                bits = np.asarray(signal.invalidation_bits, dtype=bool)
+                if bits.any():
+                    values[channel.name][bits] = np.nan
+                    invalid[channel.name] = bits
             units[channel.name] = signal.unit
             if spec.time is not None:
                 tg, ti = _mdf_location(spec, mdf, spec.time, f"{spec.key}.time")
-                time = np.asarray(mdf.get(spec.time, group=tg, index=ti).samples, dtype=float)
+                time = mdf.get(spec.time, group=tg, index=ti, ignore_invalidation_bits=True)
+                bits = time.invalidation_bits
+                time = np.asarray(time.samples, dtype=float)
+                if bits is not None:
+                    time[np.asarray(bits, dtype=bool)] = np.nan  # refused by row
                 time = time * spec.time_scale_s
             else:
                 time = np.asarray(signal.timestamps, dtype=float)
@@ -306,7 +347,7 @@ def _read_mdf(spec: SourceSpec, channels: list[ChannelSpec]) -> SourceData:
             axis = axis + start.astimezone(dt.UTC).timestamp()
     finally:
         mdf.close()
-    return SourceData(axis, values, units, 0, spec.time or "master time")
+    return SourceData(axis, values, units, 0, spec.time or "master time", invalid)
 
 
 def _tdms_channel(spec: SourceSpec, tdms, name: str, key: str):

@@ -390,3 +390,97 @@
     - {op: replace, file: strain.csv, old: "time_s,FL_V,FR_V,RL_V,RR_V\n", new: "time_s,FL_V,FR_V,RL_V,RR_V\ns,mV,mV,mV,mV\n", count: 1}
     - {op: set, key: strain.csv, value: {units_line: 2}}
   error: [strain.csv, channel FL_V, "the unit 'V' that", key strain.unit, "'mV' in the file's channel metadata (set strain.unit: mV"]
+
+# --- ISO 8601 text timestamps (issue 16) ------------------------------------------------
+- id: speed_iso_text_declared_as_numbers
+  edits: [{op: copy, src: files/speed_iso.csv, file: speed.csv}]
+  error: [speed.csv, "row 2, column time_s", a number, "'2026-12-01T09:30:00.000+01:00'", "set the source's time_format: iso8601"]
+- id: speed_iso_column_mixing_zones
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [100, 100], value: "2026-12-01T09:30:09.800"}
+  error: [speed.csv, "row 100, column time_s", one timestamp format per column, "'2026-12-01T09:30:09.800'", a column mixing formats]
+- id: speed_iso_unparseable_row
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [57, 57], value: "09:30:05.500"}
+  error: [speed.csv, "row 57, column time_s", an ISO 8601 timestamp like, "speed.time_format: iso8601", "'09:30:05.500' (fix the row"]
+- id: speed_iso_no_such_date
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: cells, file: speed.csv, column: time_s, lines: [31, 31], value: "2026-13-01T09:30:02.900+01:00"}
+  error: [speed.csv, "row 31, column time_s", a valid date and time, no such date]
+- id: speed_iso_clock_not_matched_to_strain
+  # absolute timestamps need an absolute strain clock to be matched with
+  edits:
+    - {op: copy, src: files/speed_iso.csv, file: speed.csv}
+    - {op: set, key: speed.time_format, value: iso8601}
+  error: [drive.yaml, key speed.epoch, epoch times in the strain source too]
+- id: yaml_iso_with_epoch_false
+  edits:
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: set, key: speed.epoch, value: false}
+  error: [drive.yaml, key speed.epoch, ISO 8601 timestamps are absolute times]
+- id: yaml_iso_bad_time_zone
+  edits:
+    - {op: set, key: speed.time_format, value: iso8601}
+    - {op: set, key: speed.time_zone, value: CET}
+  error: [drive.yaml, key speed.time_zone, "UTC or an offset like +01:00", "'CET'"]
+- id: speed_unit_row_without_units_line
+  # a logger's unit row under the header, drive.yaml not told
+  edits:
+    - {op: replace, file: speed.csv, old: "time_s,speed_kmh\n", new: "time_s,speed_kmh\ns,km/h\n", count: 1}
+  error: [speed.csv, "row 2, column time_s", a number, "'s' (a unit row? set csv.units_line: 2 in drive.yaml)"]
+
+# --- GPS track as the speed source (issue 16) -------------------------------------------
+- id: gps_tunnel_bridged
+  # 3.1 s of fixes lost (rows 12.1-15.0 s missing) with 1.5 m fix noise: bridged, counted
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  warning: [GPS gap bridged, speed_mps, 619 samples flagged]
+  quality: {check: GPS gap bridged, column: speed_mps, n_affected: 619}
+- id: gps_tunnel_beyond_limit
+  params: {ingest: {max_gps_gap_s: 2.0}}
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  warning: [GPS gap beyond limit, speed_mps, 619 samples flagged]
+  quality: {check: GPS gap beyond limit, column: speed_mps, n_affected: 619}
+- id: yaml_gps_smoothing_window_is_gone
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg, smoothing_s: 3}}
+  error: [drive.yaml, key speed.smoothing_s, "Kalman/RTS smoother", delete the key]
+
+# --- mistyped ids: the nearest existing one (issue 16) ----------------------------------
+- id: yaml_vehicle_typo
+  edits: [{op: set, key: vehicle, value: sample-sedn}]
+  error: [drive.yaml, key vehicle, "'sample-sedn'", "did you mean 'sample-sedan'?"]
+- id: yaml_gauge_typo
+  edits: [{op: set, key: strain.gauges.RL, value: G-RL-1}]
+  error: [drive.yaml, key strain.gauges.RL, "'G-RL-1'", "did you mean 'G-RL-01'?"]
+- id: params_drive_typo
+  # the drive id mistyped in params.yaml: params.yaml is named, not a missing drive.yaml
+  params: {drives: [tinny]}
+  command: args
+  args: [--root, "{root}", stage, ingest]
+  error: [params.yaml, key drives (entry 1), "raw/drives/tinny", no such folder, "did you mean 'tiny'?"]
+- id: gps_track_in_radians
+  # the logger writes latitude/longitude in radians; read as degrees the drive is ~50x too short
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: scale, file: gps.csv, column: lat_deg, factor: 0.017453292519943295}
+    - {op: scale, file: gps.csv, column: lon_deg, factor: 0.017453292519943295}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  error: [gps.csv, "columns lat_deg, lon_deg", a GPS track in degrees, "in radians", "set speed.latitude and speed.longitude gain: 57.29577951"]
+- id: gps_integer_degrees
+  # a CAN/u-blox logger's integer degrees x 1e7
+  edits:
+    - {op: copy, src: files/gps_tunnel.csv, file: gps.csv}
+    - {op: scale, file: gps.csv, column: lat_deg, factor: 1.0e+7}
+    - {op: set, key: speed, value: {file: gps.csv, time: time_s, latitude: lat_deg, longitude: lon_deg}}
+  error: [gps.csv, "row 2, column lat_deg", a latitude in degrees within, "degrees x 1e7", "set speed.latitude: {name: lat_deg, gain: 1.0e-7}"]
