@@ -394,6 +394,7 @@ stages:
   compare:
     cmd: python -m pipeline stage compare
     deps:
+      - processed/signals
       - processed/smoothed
       - processed/simulated
       - processed/sections

@@ -191,6 +191,7 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "compare",
         deps=(
+            "processed/signals",
             "processed/smoothed",
             "processed/simulated",
             "processed/sections",

@@ -23,6 +23,25 @@ SPEED = "speed_mps"
 SECTION_ID = "section_id"
 
 
+#: Signals-table metadata key: drive-distance ranges (m) over GPS gaps longer than
+#: ``ingest.max_gps_gap_s``, whose distance is not to be used (``"a-b;c-d"``).
+GPS_GAPS_KEY = "gps_gaps_left_out_m"
+
+
+def encode_ranges_m(ranges) -> str:
+    """``((a, b), ...)`` (m) -> ``"a-b;..."``, the text of :data:`GPS_GAPS_KEY`."""
+    return ";".join(f"{float(a):.6f}-{float(b):.6f}" for a, b in ranges)
+
+
+def decode_ranges_m(text: str) -> tuple[tuple[float, float], ...]:
+    """The ranges (m) of :func:`encode_ranges_m`'s text; ``""`` -> ``()``."""
+    ranges = []
+    for part in filter(None, text.split(";")):
+        start, _, end = part.partition("-")
+        ranges.append((float(start), float(end)))
+    return tuple(ranges)
+
+
 def volt(wheel: str) -> str:
     """Gauge voltage column of ``wheel``, in V."""
     return f"{wheel}_volt_V"

@@ -406,6 +406,51 @@ def test_standstill_partial_and_uncovered_sections_are_excluded_with_their_reaso
     assert np.isnan(flags["road_coverage"]).all()
 
 
+def test_sections_over_a_gps_gap_beyond_the_limit_are_excluded(tmp_path) -> None:
+    """A GPS gap range (signals metadata, written and read back through Parquet) excludes
+    exactly the sections it overlaps, with its range in the reason."""
+    from pipeline import schema
+    from pipeline.io.parquet import table_metadata, write_table
+    from pipeline.segmentation.sections import section_inclusion
+
+    table = split(plan_drive(40.0, SPEED_PLAN))
+    path = tmp_path / "signals.parquet"
+    gaps = ((2500.0, 2712.25), (5999.5, 6000.5))
+    write_table(
+        path, pd.DataFrame({"time_s": [0.0]}), {schema.GPS_GAPS_KEY: schema.encode_ranges_m(gaps)}
+    )
+    read_back = schema.decode_ranges_m(table_metadata(path)[schema.GPS_GAPS_KEY])
+    assert read_back == gaps
+    flags = section_inclusion(table, gps_gaps_m=read_back)
+    over = [
+        any(a < e and b > s for a, b in gaps)
+        for s, e in zip(table["start_m"], table["end_m"], strict=True)
+    ]
+    assert sum(over) >= 2
+    for k, hit in enumerate(over):
+        reason = flags["exclusion_reason"].iloc[k]
+        assert ("GPS gap beyond limit" in reason) == hit
+        if hit:
+            assert not flags["included"].iloc[k]
+    assert "GPS gap beyond limit at 2500-2712 m" in set(flags["exclusion_reason"])
+    assert section_inclusion(table)["exclusion_reason"].str.contains("GPS").sum() == 0
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(0.0, 1e7, allow_nan=False), st.floats(0.0, 1e7, allow_nan=False)),
+        max_size=5,
+    )
+)
+def test_gps_gap_ranges_survive_their_metadata_text(ranges) -> None:
+    from pipeline import schema
+
+    decoded = schema.decode_ranges_m(schema.encode_ranges_m(ranges))
+    assert len(decoded) == len(ranges)
+    for (a, b), (c, d) in zip(ranges, decoded, strict=True):
+        assert c == pytest.approx(a, abs=1e-6) and d == pytest.approx(b, abs=1e-6)
+
+
 def test_road_coverage_is_the_covered_share() -> None:
     from pipeline.segmentation.sections import road_coverage
 

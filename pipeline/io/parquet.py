@@ -173,3 +173,9 @@ def field_units(path: str | Path) -> dict[str, str]:
     """The ``unit`` metadata of each field of a Parquet file."""
     schema = pq.read_schema(path)
     return {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+
+
+def table_metadata(path: str | Path) -> dict[str, str]:
+    """The key-value metadata :func:`write_table` wrote with the table (pandas' own left out)."""
+    metadata = pq.read_schema(path).metadata or {}
+    return {k.decode(): v.decode() for k, v in metadata.items() if k != b"pandas"}

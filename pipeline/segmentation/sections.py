@@ -458,6 +458,7 @@ def section_inclusion(
     sections: pd.DataFrame,
     coverage: ArrayLike | None = None,
     min_road_coverage: float = 0.999,
+    gps_gaps_m: tuple[tuple[float, float], ...] = (),
 ) -> pd.DataFrame:
     """Which sections enter statistics, figures and metrics, and why the others do not.
 
@@ -469,7 +470,10 @@ def section_inclusion(
       fixed-length drive (``partial`` true);
     - ``"road profile covers P % of it"``: the profile covers less than
       ``min_road_coverage`` of its length (a matched simulation and its roughness would
-      come from part of the section).
+      come from part of the section);
+    - ``"GPS gap beyond limit at a-b m"``: it overlaps a drive-distance range over which a GPS
+      speed source lost its fix for longer than ``ingest.max_gps_gap_s`` (its distance, hence
+      its alignment with the road, is not known there).
 
     Parameters
     ----------
@@ -480,6 +484,9 @@ def section_inclusion(
         :func:`road_coverage` of each section (default: not checked, NaN in the output).
     min_road_coverage : float
         Smallest covered share of a section, in (0, 1].
+    gps_gaps_m : tuple of (float, float)
+        Drive-distance ranges (m) of GPS gaps beyond the limit (signals metadata
+        :data:`pipeline.schema.GPS_GAPS_KEY`); needs ``start_m`` and ``end_m`` in ``sections``.
 
     Returns
     -------
@@ -515,6 +522,10 @@ def section_inclusion(
         if length > 0.0 and coverage is not None and not cover[k] >= min_road_coverage:
             share = 0.0 if math.isnan(cover[k]) else 100.0 * cover[k]
             why.append(f"road profile covers {share:.1f} % of it")
+        for gap_start, gap_end in gps_gaps_m:
+            start, end = float(sections["start_m"].iloc[k]), float(sections["end_m"].iloc[k])
+            if gap_start < end and gap_end > start:
+                why.append(f"GPS gap beyond limit at {gap_start:.0f}-{gap_end:.0f} m")
         reasons.append("; ".join(why))
     return pd.DataFrame(
         {

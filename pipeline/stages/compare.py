@@ -27,7 +27,7 @@ from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
 from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
-from pipeline.io.parquet import distinct_rows, read_table, write_table
+from pipeline.io.parquet import distinct_rows, read_table, table_metadata, write_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.segmentation.distance_map import DistanceMap
@@ -83,7 +83,8 @@ def identified_static_loads(paths: Paths, drive_id: str) -> dict[str, float]:
 
 def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: pd.DataFrame):
     """:func:`section_inclusion` of the drive's sections, the road coverage measured on the
-    profile's own axis (section limits moved there through the alignment)."""
+    profile's own axis (section limits moved there through the alignment), and the drive's GPS
+    gaps beyond the limit (signals metadata)."""
     profile_x = read_table(paths.table("profile", drive_id), columns=[schema.DISTANCE])[
         schema.DISTANCE
     ].to_numpy(dtype=float)
@@ -94,7 +95,9 @@ def inclusion_of(config: PipelineConfig, paths: Paths, drive_id: str, sections: 
         float(np.nanmin(profile_x)) if profile_x.size else np.nan,
         float(np.nanmax(profile_x)) if profile_x.size else np.nan,
     )
-    return section_inclusion(sections, coverage, config.report.min_road_coverage)
+    signals_meta = table_metadata(paths.table("signals", drive_id))
+    gps_gaps = schema.decode_ranges_m(signals_meta.get(schema.GPS_GAPS_KEY, ""))
+    return section_inclusion(sections, coverage, config.report.min_road_coverage, gps_gaps)
 
 
 # --- a drive without road input (issue 21) ---------------------------------------------------

@@ -5,6 +5,7 @@ The reading, conversion and plausibility checks are :func:`pipeline.ingestion.dr
 
 from __future__ import annotations
 
+from pipeline import schema
 from pipeline.config import PipelineConfig
 from pipeline.ingestion import preprocess
 from pipeline.ingestion.drive import ingest_drive
@@ -34,9 +35,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     }
     signals_meta = dict(table_meta)
     if result.gps_gaps_left_out_m:
-        signals_meta["gps_gaps_left_out_m"] = ";".join(
-            f"{a:.6g}-{b:.6g}" for a, b in result.gps_gaps_left_out_m
-        )
+        signals_meta[schema.GPS_GAPS_KEY] = schema.encode_ranges_m(result.gps_gaps_left_out_m)
     write_table(paths.table("signals", drive_id), result.signals, signals_meta)
     survey = result.survey_range_m
     profile_meta = dict(table_meta)
