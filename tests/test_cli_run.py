@@ -107,3 +107,104 @@ def test_repro_under_dvc_exits_2_with_the_stage_error(tmp_path):
     assert last.startswith(f"error: {meta_path}, key strain.unit: ")
     assert "'Volt'" in last
     assert "Traceback" not in done.stderr
+
+
+# --- every stage of run --drive in its own process ------------------------------------------
+def _patch_stages(monkeypatch, log: Path, fail: dict | None = None) -> None:
+    """Every per-drive stage's run_drive records its process id in ``log`` (and raises or dies
+    where ``fail`` says: stage -> exception, or "kill"); calibrate does nothing. The forked
+    stage processes inherit the patches."""
+    import importlib
+
+    from pipeline import registry
+
+    def stage_function(stage):
+        def run_drive(config, paths, drive_id):
+            with open(log, "a") as handle:
+                handle.write(f"{stage} {os.getpid()}\n")
+            what = (fail or {}).get(stage)
+            if what == "kill":  # half a table written, then killed (out of memory)
+                paths.table(stage, drive_id).parent.mkdir(parents=True, exist_ok=True)
+                paths.table(stage, drive_id).write_bytes(b"PAR1 half")
+                os.kill(os.getpid(), 9)
+            if what is not None:
+                raise what
+
+        return run_drive
+
+    for stage in PER_DRIVE_STAGES:
+        module = importlib.import_module(registry.stage(stage).module)
+        monkeypatch.setattr(module, "run_drive", stage_function(stage))
+        if hasattr(module, "finish"):
+            monkeypatch.setattr(module, "finish", lambda config, paths: None)
+    calibrate = importlib.import_module(registry.stage("calibrate").module)
+    monkeypatch.setattr(calibrate, "run", lambda paths, settings: None)
+
+
+def _ran(log: Path) -> list[tuple[str, int]]:
+    if not log.is_file():
+        return []
+    return [(s, int(p)) for s, p in (line.split() for line in log.read_text().splitlines())]
+
+
+def test_run_drive_runs_each_stage_in_a_process_of_its_own(tmp_path, monkeypatch, capfd):
+    from pipeline.cli import main
+
+    root = _repository(tmp_path)
+    log = tmp_path / "pids.txt"
+    _patch_stages(monkeypatch, log)
+    assert main(["--root", str(root), "run", "--drive", DRIVE, "--force"]) == 0
+    ran = _ran(log)
+    assert [stage for stage, _ in ran] == list(PER_DRIVE_STAGES)
+    pids = [pid for _, pid in ran]
+    assert len(set(pids)) == len(pids) and os.getpid() not in pids
+    out = capfd.readouterr()
+    # the children's progress comes back for the summary on stdout, as from one process
+    assert set(stage_times(out.out)) == {"calibrate", *PER_DRIVE_STAGES}
+    assert list(_progress(out.err)) == list(PER_DRIVE_STAGES)
+
+
+def test_a_user_error_in_a_stage_process_is_the_one_line_and_exit_2(tmp_path, monkeypatch, capfd):
+    from pipeline.cli import main
+    from pipeline.errors import InputError
+
+    root = _repository(tmp_path)
+    log = tmp_path / "pids.txt"
+    error = InputError("raw/x.yaml", "key strain.unit", "V or mV", "'Volt'", "set strain.unit")
+    _patch_stages(monkeypatch, log, {"smooth": error})
+    assert main(["--root", str(root), "run", "--drive", DRIVE, "--force"]) == 2
+    # the stages after the failing one do not run
+    assert [stage for stage, _ in _ran(log)] == ["ingest", "loads", "smooth"]
+    err = capfd.readouterr().err
+    assert err.strip().splitlines()[-1] == f"error: {error}"
+    assert "Traceback" not in err
+
+
+def test_a_stage_process_that_dies_is_reported_and_leaves_no_partial_output(tmp_path, monkeypatch):
+    from pipeline.cli import main
+    from pipeline.commands.run import StageProcessDied
+    from pipeline.paths import Paths
+
+    root = _repository(tmp_path)
+    log = tmp_path / "pids.txt"
+    _patch_stages(monkeypatch, log, {"loads": "kill"})
+    with pytest.raises(StageProcessDied, match="signal 9"):
+        main(["--root", str(root), "run", "--drive", DRIVE, "--force"])
+    assert [stage for stage, _ in _ran(log)] == ["ingest", "loads"]
+    assert not Paths.at(root).table("loads", DRIVE).exists()
+
+
+def test_run_drive_on_a_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
+    root = _repository(tmp_path)
+    meta_path = root / "raw" / "drives" / DRIVE / "drive.yaml"
+    meta = yaml.safe_load(meta_path.read_text())
+    meta["strain"]["unit"] = "Volt"
+    meta_path.write_text(yaml.safe_dump(meta, sort_keys=False))
+    done = _python(["run", "--drive", DRIVE], root)
+    assert done.returncode == 2, done.stdout + done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert lines[-1].startswith(f"error: {meta_path}, key strain.unit: ")
+    assert "Traceback" not in done.stderr
+    assert done.stdout == ""
+    written = [p for p in (root / "processed").rglob("*") if p.is_file() and DRIVE in p.name]
+    assert written == []
