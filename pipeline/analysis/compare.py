@@ -147,15 +147,29 @@ def welch_segment(n_samples: int, sample_rate_hz: float) -> int:
 
 
 def load_spectra(
-    measured_N: np.ndarray, simulated_N: np.ndarray, sample_rate_hz: float
+    measured_N: np.ndarray,
+    simulated_N: np.ndarray,
+    sample_rate_hz: float,
+    measured_cache: dict | None = None,
 ) -> LoadSpectra:
     """Welch PSD of each record (segment mean removed, Hann window, 50 % overlap) and their
-    magnitude squared coherence ``|P_ms|^2 / (P_mm P_ss)``, where both records are finite."""
+    magnitude squared coherence ``|P_ms|^2 / (P_mm P_ss)``, where both records are finite.
+
+    ``measured_cache`` (a dict kept by the caller for one measured record) holds the measured
+    PSD for the next call with the same record and the same finite samples: the model x tyre
+    combinations compared with one measurement share it (the same numbers, computed once).
+    """
     ok = np.isfinite(measured_N) & np.isfinite(simulated_N)
     m, s = measured_N[ok], simulated_N[ok]
     segment = welch_segment(m.size, sample_rate_hz)
     # as scipy.signal.coherence, without computing the two PSDs twice
-    freq, pm = sps.welch(m, fs=sample_rate_hz, nperseg=segment)
+    cached = None if measured_cache is None else measured_cache.get("welch")
+    if cached is not None and cached[0] == sample_rate_hz and np.array_equal(cached[1], ok):
+        freq, pm = cached[2]
+    else:
+        freq, pm = sps.welch(m, fs=sample_rate_hz, nperseg=segment)
+        if measured_cache is not None:
+            measured_cache["welch"] = (sample_rate_hz, ok, (freq, pm))
     _, ps = sps.welch(s, fs=sample_rate_hz, nperseg=segment)
     _, pms = sps.csd(m, s, fs=sample_rate_hz, nperseg=segment)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -164,7 +178,10 @@ def load_spectra(
 
 
 def agreement(
-    measured_N: np.ndarray, simulated_N: np.ndarray, sample_rate_hz: float
+    measured_N: np.ndarray,
+    simulated_N: np.ndarray,
+    sample_rate_hz: float,
+    measured_cache: dict | None = None,
 ) -> dict[str, float]:
     """RMSE, normalised RMSE, correlation, peak ratio and coherence of two aligned records.
 
@@ -173,7 +190,8 @@ def agreement(
     deviation of the error). ``nrmse`` is the RMSE over the measured standard deviation;
     ``peak_ratio`` simulated peak over measured peak. Coherence is Welch's magnitude squared
     coherence averaged over :data:`COHERENCE_BAND_HZ`; ``psd_peak_hz_*`` the frequency of the
-    largest PSD value of the dynamic load within that band.
+    largest PSD value of the dynamic load within that band. ``measured_cache``: see
+    :func:`load_spectra`.
     """
     ok = np.isfinite(measured_N) & np.isfinite(simulated_N)
     m, s = measured_N[ok], simulated_N[ok]
@@ -188,7 +206,7 @@ def agreement(
     out["nrmse"] = rmse / float(m.std()) if m.std() > 0 else np.nan
     out["correlation"] = float(np.corrcoef(m, s)[0, 1]) if m.std() > 0 and s.std() > 0 else np.nan
     out["peak_ratio"] = float(s.max() / m.max()) if m.max() > 0 else np.nan
-    spectra = load_spectra(m, s, sample_rate_hz)
+    spectra = load_spectra(m, s, sample_rate_hz, measured_cache)
     f = spectra.frequency_hz
     band = (f >= COHERENCE_BAND_HZ[0]) & (f <= COHERENCE_BAND_HZ[1])
     out["coherence"] = float(spectra.coherence[band].mean()) if band.any() else np.nan
@@ -211,6 +229,7 @@ def comparison_table(
     inclusion: pd.DataFrame | None = None,
     vehicle: str = schema.NOMINAL_VEHICLE,
     reference_static_N: Mapping[str, float] | None = None,
+    measured_cache: dict | None = None,
 ) -> pd.DataFrame:
     """One row per section x wheel x (model, tyre model) of one car.
 
@@ -239,6 +258,10 @@ def comparison_table(
     reference_static_N : mapping wheel -> N, optional
         The stated reference of ``*_dlc_vehicle_static`` (``vehicle_static_N``): the vehicle
         file's static wheel loads, the same for every car (default ``simulated_static_N``).
+    measured_cache : dict, optional
+        Keeps the measured records' statistics and spectra for the next call with the same
+        ``smoothed``, ``sections`` and ``measured_static_N`` (e.g. the next car): they are
+        the same numbers for every car and combination, computed once.
 
     Returns
     -------
@@ -266,7 +289,14 @@ def comparison_table(
         index="section_id", columns="track", values="iri_m_per_km"
     )
     measured_all = {w: smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS}
-    measured_stats: dict[tuple[int, str], dict[str, float]] = {}  # the same for every model
+    # the same for every model and car
+    cache = {} if measured_cache is None else measured_cache
+    signature = (id(smoothed), id(sections), sorted(measured_static_N.items()), durability)
+    if cache.get("signature") != signature:  # another measurement: nothing to share
+        cache.clear()
+        cache["signature"] = signature
+    measured_stats: dict[tuple[int, str], dict[str, float]] = cache.setdefault("stats", {})
+    spectra_cache: dict[tuple[int, str], dict] = cache.setdefault("spectra", {})
     if inclusion is None:
         inclusion = section_inclusion(sections)
     flags = inclusion.set_index("section_id")
@@ -331,7 +361,7 @@ def comparison_table(
                     row[f"{source}_dlc_vehicle_static"] = (
                         row[f"{source}_std_N"] / reference if reference > 0 else np.nan
                     )
-                row |= agreement(measured, simulated_load, rate)
+                row |= agreement(measured, simulated_load, rate, spectra_cache.setdefault(key, {}))
                 mean = row["measured_mean_N"]
                 row["bias_pct"] = (
                     100.0 * row["bias_N"] / mean if np.isfinite(mean) and mean > 0 else np.nan

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
-from pipeline.analysis.matched import simulate_matched
+from pipeline.analysis.matched import iter_matched
 from pipeline.config import AlignmentSettings
 from pipeline.quality import QualityRow, measured_row
 from pipeline.segmentation.alignment import estimate_distance_map
@@ -57,7 +57,10 @@ def align_profile(
     time = signals[schema.TIME].to_numpy()
     distance = signals[schema.DISTANCE].to_numpy()
     x = profile[schema.DISTANCE].to_numpy()
-    simulated = simulate_matched(
+    # only the correlated wheel's load is kept (a one-hour drive's full result is ~0.5 GB)
+    column = schema.WHEELS.index(WHEEL)
+    simulated_load = np.empty(distance.size)
+    for chunk in iter_matched(
         vehicle,
         settings.model,
         TYRE_MODEL,
@@ -66,7 +69,8 @@ def align_profile(
         x,
         profile[schema.height("left")].to_numpy(),
         profile[schema.height("right")].to_numpy(),
-    )
+    ):
+        simulated_load[chunk.start : chunk.stop] = chunk.load_N[:, column]
     moving = signals[schema.SPEED].to_numpy() > settings.min_speed_mps
     moving[1:] &= np.diff(distance) > 0
     measured = smoothed[schema.load(WHEEL)].to_numpy()
@@ -75,7 +79,7 @@ def align_profile(
         distance[usable],
         measured[usable],
         distance[usable],
-        simulated.load_N[usable, schema.WHEELS.index(WHEEL)],
+        simulated_load[usable],
         max_offset_m=settings.max_offset_m,
         resolution_m=settings.resolution_m,
         window_m=settings.window_m,

@@ -367,6 +367,7 @@ def detect_spikes(
     threshold: float,
     window: int,
     scale_window: int,
+    states: bool = True,
 ) -> tuple[GeneralOutput, np.ndarray, np.ndarray, np.ndarray]:
     """Flag outliers by their auxiliary residual (module docstring, step 4).
 
@@ -374,8 +375,8 @@ def detect_spikes(
     the drive's average (the model is fitted to the whole drive) its spread grows, so it is
     divided by its own robust spread over ``scale_window`` samples when that exceeds one.
 
-    Returns the smoother output with the flagged samples missing, their indices, sizes (N)
-    and scores (model sd).
+    Returns the smoother output with the flagged samples missing (with its state means only
+    if ``states``), their indices, sizes (N) and scores (model sd).
     """
     work = z.copy()
     prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
@@ -385,7 +386,9 @@ def detect_spikes(
     cache: dict = {}
     for _ in range(_MAX_SPIKE_PASSES):
         out = None  # the previous pass's output (~130 bytes per sample) freed before the next
-        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
+        out = kalman_general(
+            work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache, states=states
+        )
         residual, variance = out.leave_one_out(work)
         aux = np.abs(residual) / np.sqrt(variance)
         aux = aux / local_scale(aux, scale_window)
@@ -403,7 +406,9 @@ def detect_spikes(
             work[k] = np.nan
     else:
         out = None
-        out = kalman_general(work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache)
+        out = kalman_general(
+            work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache, states=states
+        )
     order = np.argsort(index)
     return (
         out,
@@ -441,6 +446,7 @@ def smooth_channel(
     missing: np.ndarray,
     settings: ChannelSettings,
     warm_start: ResonantParameters | None = None,
+    keep_output: bool = True,
 ) -> ChannelResult:
     """Smooth one wheel-load channel (module docstring).
 
@@ -457,6 +463,9 @@ def smooth_channel(
     warm_start : ResonantParameters, optional
         An extra start of the resonant model's fit (another wheel's optimum, which shares
         the car and the road).
+    keep_output : bool
+        False: the result carries no filter/smoother output (``output`` None), and the
+        smoother keeps no state means meanwhile (the memory of a long record).
 
     Raises
     ------
@@ -504,7 +513,7 @@ def smooth_channel(
     best = fits[0]
     scale_window = max(window, round(LOCAL_SCALE_S / dt))
     out, index, size, score = detect_spikes(
-        z, best.model, r, settings.spike_threshold, window, scale_window
+        z, best.model, r, settings.spike_threshold, window, scale_window, states=keep_output
     )
     work = z.copy()
     work[index] = np.nan
@@ -532,7 +541,7 @@ def smooth_channel(
         error_ratio=ratio,
         passed_through=passed,
         prescreened=prescreen,
-        output=out,
+        output=out if keep_output else None,
     )
 
 

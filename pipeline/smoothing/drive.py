@@ -12,6 +12,7 @@ factor of two or the loads were passed through unsmoothed.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -72,37 +73,75 @@ def smooth_loads(
         Vehicle speed on the same rows, m/s.
     settings : SmoothingSettings
     """
-    time = loads[schema.TIME].to_numpy()
+    columns = list(loads.columns)
+    frame, rows, results = smooth_columns(
+        lambda name: loads[name].to_numpy(), columns, speed_mps, settings
+    )
+    return pd.DataFrame(frame, columns=columns), rows, results
+
+
+def smooth_columns(
+    column: Callable[[str], np.ndarray],
+    columns: list[str],
+    speed_mps: np.ndarray,
+    settings: SmoothingSettings,
+) -> tuple[dict[str, np.ndarray], list[QualityRow], dict[str, ChannelResult]]:
+    """:func:`smooth_loads` with the ``loads`` table read one column at a time.
+
+    Parameters
+    ----------
+    column : callable
+        ``column(name)``: that column of the ``loads`` table, shape (n,); asked for once per
+        column, so that a long drive's table is never in memory at once.
+    columns : list of str
+        The table's columns (time, distance, per wheel load and load sd).
+    speed_mps : numpy.ndarray, shape (n,)
+    settings : SmoothingSettings
+
+    Returns
+    -------
+    dict
+        Column name -> values (n,), the smoothed table's columns (time, distance, per wheel
+        the smoothed load and its sd, N).
+    list of QualityRow
+    dict
+        Wheel -> ChannelResult (without the filter moments).
+    """
+    time = column(schema.TIME)
     interval = float(np.median(np.diff(time)))
     window = max(5, 2 * round(settings.spike_window_s / interval / 2) + 1)
     standstill = standstill_mask(time, speed_mps, speed_limit_mps=settings.standstill_speed_mps)
     channel = channel_settings(settings)
-    frame: dict[str, np.ndarray] = {
-        schema.TIME: time,
-        schema.DISTANCE: loads[schema.DISTANCE].to_numpy(),
-    }
+    frame: dict[str, np.ndarray] = {schema.TIME: time, schema.DISTANCE: column(schema.DISTANCE)}
     rows: list[QualityRow] = []
     results: dict[str, ChannelResult] = {}
     warm = None  # the previous wheel's resonant fit, an extra start for the next one
     for wheel in schema.WHEELS:
-        column = schema.load(wheel)
-        load = loads[column].to_numpy(dtype=float)
+        name = schema.load(wheel)
+        load = np.asarray(column(name), dtype=float)
         missing = missing_mask(load)
         # a frozen channel repeats its last value; a moving car's load never does for 50 ms
         frozen = constant_run_mask(load, min_run=window) & ~missing & ~standstill
         result = smooth_channel(
-            load, interval, standstill, missing | frozen, channel, warm_start=warm
+            load,
+            interval,
+            standstill,
+            missing | frozen,
+            channel,
+            warm_start=warm,
+            keep_output=False,
         )
+        del load
         warm = resonant_parameters(result) or warm
         # the filter/smoother moments (~130 bytes per sample) are not kept for four wheels
         results[wheel] = dataclasses.replace(result, output=None)
-        frame[column] = result.smoothed_N
+        frame[name] = result.smoothed_N
         frame[schema.load_sd(wheel)] = result.smoothed_sd_N
         rows += [
             quality_row(
                 STAGE,
                 "missing",
-                column,
+                name,
                 missing,
                 "flagged",
                 "no load (empty cell upstream); bridged by the smoother",
@@ -110,14 +149,14 @@ def smooth_loads(
             quality_row(
                 STAGE,
                 "frozen",
-                column,
+                name,
                 frozen,
                 "flagged",
                 f"constant for at least {window} samples while driving; treated as missing",
             ),
         ]
-        rows += channel_rows(result, column, time, channel)
-    return pd.DataFrame(frame, columns=list(loads.columns)), rows, results
+        rows += channel_rows(result, name, time, channel)
+    return frame, rows, results
 
 
 def noise_warning(noise: NoiseEstimate, column: str, n: int) -> QualityRow | None:

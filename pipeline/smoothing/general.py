@@ -56,8 +56,8 @@ class GeneralOutput:
 
     Attributes
     ----------
-    filtered_mean, smoothed_mean : numpy.ndarray, shape (n, d)
-        x[k|k], x[k|n].
+    filtered_mean, smoothed_mean : numpy.ndarray, shape (n, d), or None
+        x[k|k], x[k|n] (None when :func:`kalman_general` was told not to keep them).
     predicted_load_N, predicted_load_variance_N2 : numpy.ndarray
         H x[k|k-1] and H P[k|k-1] H'.
     filtered_load_N, filtered_load_variance_N2 : numpy.ndarray
@@ -73,8 +73,8 @@ class GeneralOutput:
         Samples that took the plain recursion (start, gaps and their transients).
     """
 
-    filtered_mean: np.ndarray
-    smoothed_mean: np.ndarray
+    filtered_mean: np.ndarray | None
+    smoothed_mean: np.ndarray | None
     predicted_load_N: np.ndarray
     predicted_load_variance_N2: np.ndarray
     filtered_load_N: np.ndarray
@@ -363,6 +363,7 @@ def kalman_general(
     tolerance: float = DEFAULT_TOLERANCE,
     steady_covariance: np.ndarray | None = None,
     transient_cache: dict | None = None,
+    states: bool = True,
 ) -> GeneralOutput:
     """Kalman filter and RTS smoother of one channel (module docstring).
 
@@ -389,6 +390,9 @@ def kalman_general(
         Keeps the covariance steps of the transients (:class:`_Transients`) for the next call
         with the same model object, R and initial covariance (e.g. the spike passes of one
         channel, which differ only in the samples set missing).
+    states : bool
+        False: the state means (``filtered_mean``, ``smoothed_mean``, n x d) are not kept
+        (None), only the load moments (a long record's states are the bulk of the output).
 
     Returns
     -------
@@ -464,6 +468,7 @@ def kalman_general(
         node = child
         k += 1
 
+    del next_missing, missing_index
     used = np.flatnonzero(observed)[skip:]
     s = pred_var[used] + r
     v = z[used] - pred_load[used]
@@ -475,14 +480,17 @@ def kalman_general(
         )
     else:
         xs, smooth_var = xf.copy(), filt_var.copy()
+    filtered_load, smoothed_load = xf @ h, xs @ h
+    if not states:
+        xf = xs = None
     return GeneralOutput(
         filtered_mean=xf,
         smoothed_mean=xs,
         predicted_load_N=pred_load,
         predicted_load_variance_N2=pred_var,
-        filtered_load_N=xf @ h,
+        filtered_load_N=filtered_load,
         filtered_load_variance_N2=filt_var,
-        smoothed_load_N=xs @ h,
+        smoothed_load_N=smoothed_load,
         smoothed_load_variance_N2=smooth_var,
         log_likelihood=loglik,
         n_likelihood=int(used.size),
@@ -518,6 +526,7 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         marks = np.where(steady, -1, np.arange(n))
         marks[starts] = starts
         run_start = np.maximum.accumulate(marks)
+        del marks
 
     xs = np.empty_like(xf)
     var = np.empty(n)

@@ -131,6 +131,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     simulated_path = paths.table("simulated", drive_id)
     file_static = dict(zip(schema.WHEELS, vehicle.static_wheel_load_N, strict=True))
     tables = []
+    shared: dict = {}  # the measured statistics and spectra, the same for every car
     for label in simulated_vehicle_labels(simulated_path):
         static = (
             file_static
@@ -152,6 +153,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
                 inclusion=inclusion,
                 vehicle=label,
                 reference_static_N=file_static,
+                measured_cache=shared,
             )
         )
     table = pd.concat(tables, ignore_index=True) if len(tables) > 1 else tables[0]

@@ -1,25 +1,42 @@
 """Stage ``smooth``: read the loads and the speed, smooth every wheel, write table and quality.
 
 The compute and its policy (noise, model choice, spikes, never worse) live in
-:mod:`pipeline.smoothing.drive` and :mod:`pipeline.smoothing.channel`.
+:mod:`pipeline.smoothing.drive` and :mod:`pipeline.smoothing.channel`. The loads are read one
+column at a time and the smoothed table is written a row group at a time, so that a long
+drive's table is held once (the smoothed columns), not three times (the loads, a frame, its
+Arrow copy).
 """
 
 from __future__ import annotations
 
+import pandas as pd
+
 from pipeline import schema
 from pipeline.config import PipelineConfig
-from pipeline.io.parquet import read_table, write_table
+from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, field_units, read_table, write_table
 from pipeline.paths import Paths
 from pipeline.quality import quality_frame
-from pipeline.smoothing.drive import STAGE, smooth_loads
+from pipeline.smoothing.drive import STAGE, smooth_columns
 
 __all__ = ["STAGE", "run_drive"]
 
 
 def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     """Run stage ``smooth`` for one drive."""
-    loads = read_table(paths.table("loads", drive_id))
+    source = paths.table("loads", drive_id)
+    columns = list(field_units(source))
     speed = read_table(paths.table("signals", drive_id), [schema.SPEED])[schema.SPEED]
-    smoothed, rows, _ = smooth_loads(loads, speed.to_numpy(), config.smoothing)
-    write_table(paths.table("smoothed", drive_id), smoothed)
+    smoothed, rows, _ = smooth_columns(
+        lambda name: read_table(source, [name])[name].to_numpy(),
+        columns,
+        speed.to_numpy(),
+        config.smoothing,
+    )
+    del speed
+    n = len(smoothed[schema.TIME])
+    # the bytes write_table writes for the whole frame (TableWriter), a row group at a time
+    with TableWriter(paths.table("smoothed", drive_id)) as writer:
+        for start in range(0, max(n, 1), ROW_GROUP_ROWS):
+            part = {c: smoothed[c][start : start + ROW_GROUP_ROWS] for c in columns}
+            writer.write(pd.DataFrame(part, columns=columns))
     write_table(paths.quality(STAGE, drive_id), quality_frame(rows))
