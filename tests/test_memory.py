@@ -119,8 +119,30 @@ def test_filtered_read_is_the_in_memory_selection(tmp_path, parts, small_row_gro
         array = loads[key]
         assert array.flags["C_CONTIGUOUS"] and array.dtype == np.float64
         np.testing.assert_array_equal(array, part[[f"{w}_load_N" for w in WHEELS]].to_numpy())
+        for k in range(len(WHEELS)):  # one wheel alone (the tyre effects, one at a time)
+            np.testing.assert_array_equal(loads.wheel(key, k), array[:, k])
     with pytest.raises(KeyError):
         loads[("full_car", "line_arc")]
+    with pytest.raises(KeyError):
+        loads.wheel(("full_car", "line_arc"), 0)
+
+
+def test_response_differences_read_a_wheel_at_a_time_equal_those_in_memory(
+    tmp_path, small_row_groups
+):
+    from pipeline.analysis.tyre_effects import _response_differences
+
+    rng = np.random.default_rng(12)
+    with TableWriter(tmp_path / "s.parquet") as writer:
+        for model, tyre_model in COMBINATIONS:
+            writer.write(_part(rng, model, tyre_model, 2500))
+    loads = SimulatedLoads(tmp_path / "s.parquet", COMBINATIONS)
+    in_memory = {key: loads[key] for key in COMBINATIONS}
+    for model in ("quarter_car", "full_car"):
+        lazy = pd.concat(_response_differences(model, loads), ignore_index=True)
+        whole = pd.concat(_response_differences(model, in_memory), ignore_index=True)
+        assert len(lazy) == 4 * 3  # four wheels x three pairs of tyre models
+        pd.testing.assert_frame_equal(lazy, whole, check_exact=True)
 
 
 def test_comparison_from_streamed_combinations_equals_the_long_table(tmp_path, small_row_groups):

@@ -11,11 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.analysis.rainflow import (
+    COMPILED_FROM,
     RainflowCycles,
     equivalent_range,
     level_crossings,
     miner_damage,
     rainflow,
+    rainflow_python,
     range_mean_histogram,
     turning_points,
 )
@@ -147,3 +149,39 @@ def test_miner_damage_of_constant_amplitude_loading():
     )
     with pytest.raises(ValueError):
         miner_damage(cycles, 0.0, s_ref, n_ref)
+
+
+# --- the compiled loop (long records) -------------------------------------------------------
+def _kernel(values) -> RainflowCycles:
+    from pipeline.analysis.rainflow_kernel import count
+
+    return RainflowCycles(*count(turning_points(np.asarray(values, dtype=float))))
+
+
+def test_compiled_loop_counts_the_astm_example_exactly():
+    assert _by_range(_kernel(ASTM_SERIES)) == _by_range(rainflow(ASTM_SERIES))
+    assert _by_range(_kernel(ASTM_SERIES)) == {3.0: 0.5, 4.0: 1.5, 8.0: 1.0, 9.0: 0.5, 6.0: 0.5}
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(-20, 20), min_size=0, max_size=80))
+def test_compiled_loop_gives_the_python_loops_cycles_to_the_bit(values):
+    fast, slow = _kernel(values), rainflow_python(np.array(values, dtype=float))
+    for name in ("range", "mean", "count"):
+        assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes()
+
+
+def test_a_long_record_takes_the_compiled_loop_and_matches_the_four_point_reference():
+    rng = np.random.default_rng(5)
+    values = np.round(np.cumsum(rng.normal(size=40_000)), 3)
+    assert turning_points(values).size >= COMPILED_FROM
+    cycles = rainflow(values)
+    slow = rainflow_python(values)
+    assert cycles.range.tobytes() == slow.range.tobytes()
+    assert cycles.mean.tobytes() == slow.mean.tobytes()
+    ours = sorted(
+        (round(r, 9), round(m, 9), n)
+        for r, m, n in zip(cycles.range, cycles.mean, cycles.count, strict=True)
+    )
+    reference = sorted((round(r, 9), round(m, 9), n) for r, m, n in _four_point_reference(values))
+    assert ours == reference

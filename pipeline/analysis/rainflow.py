@@ -1,6 +1,7 @@
 """Load spectra for durability: rainflow counting (ASTM E1049-85), level crossings, Miner damage.
 
-Pure numpy on one load record (N, or any unit: the functions never convert).
+One load record at a time (N, or any unit: the functions never convert); long records are
+counted by a compiled loop (numba), the same cycles as the Python loop.
 
 Rainflow counting follows ASTM E1049-85 section 5.4.4 (three-point method with a moving
 starting point ``S``). With ``X`` the range of the two most recent turning points and ``Y`` the
@@ -71,8 +72,16 @@ def turning_points(values: np.ndarray) -> np.ndarray:
     return np.concatenate(([x[0]], x[inner], [x[-1]]))
 
 
+#: Below this many turning points the Python loop is used (no numba import, no compile).
+COMPILED_FROM = 2000
+
+
 def rainflow(values: np.ndarray) -> RainflowCycles:
     """Rainflow-count a load record by ASTM E1049-85 (see the module docstring).
+
+    Long records are counted by the compiled loop
+    (:func:`pipeline.analysis.rainflow_kernel.count`), short ones by
+    :func:`rainflow_python`; both give the same cycles, to the bit.
 
     Parameters
     ----------
@@ -85,6 +94,19 @@ def rainflow(values: np.ndarray) -> RainflowCycles:
         Ranges, means and counts (0.5 or 1.0).
     """
     points = turning_points(values)
+    if points.size < COMPILED_FROM:
+        return _count_python(points)
+    from pipeline.analysis.rainflow_kernel import count
+
+    return RainflowCycles(*count(np.ascontiguousarray(points, dtype=np.float64)))
+
+
+def rainflow_python(values: np.ndarray) -> RainflowCycles:
+    """:func:`rainflow` by the plain Python loop (the reference of the compiled one)."""
+    return _count_python(turning_points(values))
+
+
+def _count_python(points: np.ndarray) -> RainflowCycles:
     ranges: list[float] = []
     means: list[float] = []
     counts: list[float] = []

@@ -117,18 +117,27 @@ def _response_differences(
     """The ``response_difference`` rows of one vehicle model, per wheel.
 
     Accessed by key and local to this call, so that a lazy mapping (the stage's, read from
-    disk) holds one vehicle model's responses at a time.
+    disk) holds one vehicle model's responses at a time; a mapping with a ``wheel(key, k)``
+    method (column ``k`` of ``mapping[key]``) holds one wheel's at a time.
     """
-    responses = {
-        tyre: loads_by_model[(model, tyre)]
-        for model, tyre in loads_by_model
-        if model == vehicle_model
-    }
-    if len(responses) < 2:
+    tyres = [tyre for model, tyre in loads_by_model if model == vehicle_model]
+    if len(tyres) < 2:
         return []
-    return [
-        response_difference_std({t: r[:, k] for t, r in responses.items()}).assign(
-            analysis="response_difference", vehicle_model=vehicle_model, wheel=wheel
+    wheel_of = getattr(loads_by_model, "wheel", None)
+    whole = (
+        None
+        if wheel_of is not None
+        else {tyre: loads_by_model[(vehicle_model, tyre)] for tyre in tyres}
+    )
+    out = []
+    for k, wheel in enumerate(schema.WHEELS):
+        responses = {
+            tyre: wheel_of((vehicle_model, tyre), k) if whole is None else whole[tyre][:, k]
+            for tyre in tyres
+        }
+        out.append(
+            response_difference_std(responses).assign(
+                analysis="response_difference", vehicle_model=vehicle_model, wheel=wheel
+            )
         )
-        for k, wheel in enumerate(schema.WHEELS)
-    ]
+    return out

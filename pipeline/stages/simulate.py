@@ -71,6 +71,14 @@ class SimulatedLoads(Mapping):
         # C order, as simulate_inputs returns them
         return np.column_stack([frame[column].to_numpy() for column in LOAD_COLUMNS])
 
+    def wheel(self, key: tuple[str, str], k: int) -> np.ndarray:
+        """Column ``k`` (WHEELS order) of ``self[key]``, read alone."""
+        if key not in self._keys:
+            raise KeyError(key)
+        column = LOAD_COLUMNS[k]
+        filters = schema.combination_filter(*key, vehicle=self._vehicle)
+        return read_table(self._path, columns=[column], filters=filters)[column].to_numpy()
+
     def __iter__(self):
         return iter(self._keys)
 
