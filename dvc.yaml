@@ -345,6 +345,7 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
       - pipeline/io/parquet.py
+      - pipeline/io/simulated.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
       - pipeline/io/vehicle.py
@@ -396,11 +397,13 @@ stages:
       - pipeline/__init__.py
       - pipeline/analysis/compare.py
       - pipeline/analysis/rainflow.py
+      - pipeline/analysis/rainflow_kernel.py
       - pipeline/analysis/statistics.py
       - pipeline/errors.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
       - pipeline/io/parquet.py
+      - pipeline/io/simulated.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
       - pipeline/io/vehicle.py
@@ -457,6 +460,7 @@ stages:
       - pipeline/__init__.py
       - pipeline/analysis/compare.py
       - pipeline/analysis/rainflow.py
+      - pipeline/analysis/rainflow_kernel.py
       - pipeline/analysis/statistics.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py

@@ -182,3 +182,34 @@ def test_comparison_from_streamed_combinations_equals_the_long_table(tmp_path, s
     )
     assert len(got) == 4 * 2 * 4
     pd.testing.assert_frame_equal(got, expected, check_exact=True)
+
+
+def test_combination_rows_read_what_the_filtered_read_reads(tmp_path, small_row_groups):
+    from pipeline.io.simulated import CombinationRows
+
+    rng = np.random.default_rng(13)
+    parts = []
+    for vehicle in ("nominal", "identified"):
+        for (model, tyre_model), n in zip(
+            COMBINATIONS, (1500, 999, 1, 2300, 700, 1000), strict=True
+        ):
+            parts.append(_part(rng, model, tyre_model, n).assign(vehicle=vehicle))
+    # one combination in two runs of rows: read by the filter
+    parts.append(_part(rng, "full_car", "point", 300).assign(vehicle="nominal"))
+    with TableWriter(tmp_path / "s.parquet") as writer:
+        for part in parts:
+            writer.write(part)
+    rows = CombinationRows(tmp_path / "s.parquet")
+    assert rows.has_vehicle and rows.vehicles() == ["identified", "nominal"]
+    path = tmp_path / "s.parquet"
+    assert rows.combinations() == distinct_rows(path, ["model", "tyre_model"])
+    columns = ["FL_load_N", "RR_airborne", "time_s"]
+    for vehicle in ("nominal", "identified", None):
+        assert rows.combinations(vehicle) == sorted(COMBINATIONS)
+        for model, tyre_model in COMBINATIONS:
+            filters = [("model", "=", model), ("tyre_model", "=", tyre_model)]
+            if vehicle is not None:
+                filters.append(("vehicle", "=", vehicle))
+            expected = read_table(path, columns=columns, filters=filters)
+            got = rows.read(columns, model, tyre_model, vehicle)
+            pd.testing.assert_frame_equal(got, expected, check_exact=True)

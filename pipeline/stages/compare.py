@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 
 from pipeline import schema
 from pipeline.analysis.compare import (
@@ -27,7 +26,8 @@ from pipeline.config import ComparisonSettings, PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_json
 from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
-from pipeline.io.parquet import distinct_rows, read_table, write_table
+from pipeline.io.parquet import read_table, write_table
+from pipeline.io.simulated import CombinationRows
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.segmentation.distance_map import DistanceMap
@@ -53,24 +53,21 @@ SIMULATED_COLUMNS = [schema.load(w) for w in schema.WHEELS] + [
 
 def simulated_vehicle_labels(path: Path) -> list[str]:
     """The cars of ``simulated`` (``nominal`` first; a table without the column: nominal)."""
-    if schema.VEHICLE not in pq.read_schema(path).names:
+    rows = CombinationRows(path)
+    if not rows.has_vehicle:
         return [schema.NOMINAL_VEHICLE]
-    found = [label for (label,) in distinct_rows(path, [schema.VEHICLE])]
-    return sorted(found, key=lambda v: (v != schema.NOMINAL_VEHICLE, v))
+    return sorted(rows.vehicles(), key=lambda v: (v != schema.NOMINAL_VEHICLE, v))
 
 
 def simulated_combinations(
-    path: Path, vehicle: str | None = None
+    path: Path, vehicle: str | None = None, rows: CombinationRows | None = None
 ) -> Iterator[tuple[tuple[str, str], pd.DataFrame]]:
     """Each (model, tyre model) of ``simulated`` (of one car, ``vehicle``) in sorted order
     with its loads and airborne flags, read one at a time (a one-hour drive's eight
-    combinations do not fit at once)."""
-    for model, tyre_model in distinct_rows(path, ["model", "tyre_model"]):
-        frame = read_table(
-            path,
-            columns=SIMULATED_COLUMNS,
-            filters=schema.combination_filter(model, tyre_model, vehicle),
-        )
+    combinations do not fit at once); ``rows``: the table's :class:`CombinationRows`."""
+    rows = CombinationRows(path) if rows is None else rows
+    for model, tyre_model in rows.combinations(vehicle):
+        frame = rows.read(SIMULATED_COLUMNS, model, tyre_model, vehicle)
         if len(frame):
             yield (model, tyre_model), frame
 
@@ -132,6 +129,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     file_static = dict(zip(schema.WHEELS, vehicle.static_wheel_load_N, strict=True))
     tables = []
     shared: dict = {}  # the measured statistics and spectra, the same for every car
+    rows = CombinationRows(simulated_path)
     for label in simulated_vehicle_labels(simulated_path):
         static = (
             file_static
@@ -141,10 +139,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         tables.append(
             comparison_table(
                 smoothed,
-                simulated_combinations(
-                    simulated_path,
-                    label if schema.VEHICLE in pq.read_schema(simulated_path).names else None,
-                ),
+                simulated_combinations(simulated_path, label if rows.has_vehicle else None, rows),
                 sections,
                 roughness,
                 measured_static_N=measured_static,

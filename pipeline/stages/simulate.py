@@ -34,6 +34,7 @@ from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import TableWriter, read_table, write_table
+from pipeline.io.simulated import CombinationRows
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
@@ -59,25 +60,24 @@ class SimulatedLoads(Mapping):
         self._path = path
         self._keys = list(keys)
         self._vehicle = vehicle
+        self._rows: CombinationRows | None = None
 
-    def __getitem__(self, key: tuple[str, str]) -> np.ndarray:
+    def _read(self, key: tuple[str, str], columns: list[str]) -> pd.DataFrame:
         if key not in self._keys:
             raise KeyError(key)
-        frame = read_table(
-            self._path,
-            columns=LOAD_COLUMNS,
-            filters=schema.combination_filter(*key, vehicle=self._vehicle),
-        )
+        if self._rows is None:  # the runs of rows, found once the table is written
+            self._rows = CombinationRows(self._path)
+        return self._rows.read(columns, *key, vehicle=self._vehicle)
+
+    def __getitem__(self, key: tuple[str, str]) -> np.ndarray:
+        frame = self._read(key, LOAD_COLUMNS)
         # C order, as simulate_inputs returns them
         return np.column_stack([frame[column].to_numpy() for column in LOAD_COLUMNS])
 
     def wheel(self, key: tuple[str, str], k: int) -> np.ndarray:
         """Column ``k`` (WHEELS order) of ``self[key]``, read alone."""
-        if key not in self._keys:
-            raise KeyError(key)
         column = LOAD_COLUMNS[k]
-        filters = schema.combination_filter(*key, vehicle=self._vehicle)
-        return read_table(self._path, columns=[column], filters=filters)[column].to_numpy()
+        return self._read(key, [column])[column].to_numpy()
 
     def __iter__(self):
         return iter(self._keys)
