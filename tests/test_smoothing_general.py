@@ -192,3 +192,31 @@ def test_piecewise_steady_likelihood_is_the_sum_over_pieces():
     assert steady_log_likelihood_pieces(pieces, model, R_N2, skip=5) == pytest.approx(
         total, rel=1e-12
     )
+
+
+def test_without_the_states_the_load_moments_are_the_same_to_the_bit():
+    """``states=False`` (long records: x[k|n] written over x[k|k], no state means kept) gives
+    the same loads, variances and likelihood as the full output."""
+    from pipeline.smoothing.general import kalman_general as run
+    from pipeline.smoothing.resonant import ResonantParameters, resonant_model, stationary_prior
+
+    model = resonant_model(ResonantParameters(50.0, 1.2, 0.3, 200.0, 12.0, 0.3, 150.0), 0.005)
+    rng = np.random.default_rng(2)
+    z = 3000 + np.cumsum(rng.normal(0, 5, 20_000)) * 0.01 + rng.normal(0, 30, 20_000)
+    z[1000:1040] = np.nan
+    z[9_000] = np.nan
+    x0, p0 = stationary_prior(model, z[0], 1000.0)
+    full = run(z, model, 900.0, x0, p0)
+    lean = run(z, model, 900.0, x0, p0, states=False)
+    assert lean.filtered_mean is None and lean.smoothed_mean is None
+    for name in (
+        "smoothed_load_N",
+        "smoothed_load_variance_N2",
+        "filtered_load_N",
+        "filtered_load_variance_N2",
+        "predicted_load_N",
+        "predicted_load_variance_N2",
+    ):
+        assert getattr(lean, name).tobytes() == getattr(full, name).tobytes(), name
+    assert lean.log_likelihood == full.log_likelihood
+    np.testing.assert_allclose(full.smoothed_load_N, full.smoothed_mean @ model.observation)

@@ -474,13 +474,25 @@ def kalman_general(
     v = z[used] - pred_load[used]
     loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
 
+    filtered_load = xf @ h
     if smooth and n > 1:
+        # without the states kept, x[k|n] overwrites x[k|k] (each step reads x[k|k] first)
         xs, smooth_var = _backward(
-            z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity
+            z,
+            model,
+            xf,
+            steady,
+            store,
+            transients,
+            p_ss,
+            pf_ss,
+            tolerance,
+            identity,
+            out=None if states else xf,
         )
     else:
         xs, smooth_var = xf.copy(), filt_var.copy()
-    filtered_load, smoothed_load = xf @ h, xs @ h
+    smoothed_load = xs @ h
     if not states:
         xf = xs = None
     return GeneralOutput(
@@ -499,8 +511,12 @@ def kalman_general(
     )
 
 
-def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity):
-    """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,)."""
+def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity, out=None):
+    """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,).
+
+    ``out``: where x[k|n] is written (may be ``xf`` itself: every step reads x[k|k] before
+    it writes x[k|n]); default a new array.
+    """
     f, h = model.transition, model.observation
     n = z.size
     g_ss = pf_ss @ f.T @ np.linalg.inv(p_ss)
@@ -528,7 +544,7 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         run_start = np.maximum.accumulate(marks)
         del marks
 
-    xs = np.empty_like(xf)
+    xs = np.empty_like(xf) if out is None else out
     var = np.empty(n)
     xs[n - 1] = xf[n - 1]
     ps = transients.step[store[n - 1][1]][0] if (n - 1) in store else pf_ss
