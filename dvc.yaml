@@ -355,6 +355,7 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
       - pipeline/io/parquet.py
+      - pipeline/io/simulated.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
       - pipeline/io/timestamps.py
@@ -408,11 +409,13 @@ stages:
       - pipeline/__init__.py
       - pipeline/analysis/compare.py
       - pipeline/analysis/rainflow.py
+      - pipeline/analysis/rainflow_kernel.py
       - pipeline/analysis/statistics.py
       - pipeline/errors.py
       - pipeline/io/atomic.py
       - pipeline/io/drive.py
       - pipeline/io/parquet.py
+      - pipeline/io/simulated.py
       - pipeline/io/sources.py
       - pipeline/io/tables.py
       - pipeline/io/timestamps.py
@@ -470,6 +473,7 @@ stages:
       - pipeline/__init__.py
       - pipeline/analysis/compare.py
       - pipeline/analysis/rainflow.py
+      - pipeline/analysis/rainflow_kernel.py
       - pipeline/analysis/statistics.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py

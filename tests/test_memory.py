@@ -119,8 +119,30 @@ def test_filtered_read_is_the_in_memory_selection(tmp_path, parts, small_row_gro
         array = loads[key]
         assert array.flags["C_CONTIGUOUS"] and array.dtype == np.float64
         np.testing.assert_array_equal(array, part[[f"{w}_load_N" for w in WHEELS]].to_numpy())
+        for k in range(len(WHEELS)):  # one wheel alone (the tyre effects, one at a time)
+            np.testing.assert_array_equal(loads.wheel(key, k), array[:, k])
     with pytest.raises(KeyError):
         loads[("full_car", "line_arc")]
+    with pytest.raises(KeyError):
+        loads.wheel(("full_car", "line_arc"), 0)
+
+
+def test_response_differences_read_a_wheel_at_a_time_equal_those_in_memory(
+    tmp_path, small_row_groups
+):
+    from pipeline.analysis.tyre_effects import _response_differences
+
+    rng = np.random.default_rng(12)
+    with TableWriter(tmp_path / "s.parquet") as writer:
+        for model, tyre_model in COMBINATIONS:
+            writer.write(_part(rng, model, tyre_model, 2500))
+    loads = SimulatedLoads(tmp_path / "s.parquet", COMBINATIONS)
+    in_memory = {key: loads[key] for key in COMBINATIONS}
+    for model in ("quarter_car", "full_car"):
+        lazy = pd.concat(_response_differences(model, loads), ignore_index=True)
+        whole = pd.concat(_response_differences(model, in_memory), ignore_index=True)
+        assert len(lazy) == 4 * 3  # four wheels x three pairs of tyre models
+        pd.testing.assert_frame_equal(lazy, whole, check_exact=True)
 
 
 def test_comparison_from_streamed_combinations_equals_the_long_table(tmp_path, small_row_groups):
@@ -160,3 +182,34 @@ def test_comparison_from_streamed_combinations_equals_the_long_table(tmp_path, s
     )
     assert len(got) == 4 * 2 * 4
     pd.testing.assert_frame_equal(got, expected, check_exact=True)
+
+
+def test_combination_rows_read_what_the_filtered_read_reads(tmp_path, small_row_groups):
+    from pipeline.io.simulated import CombinationRows
+
+    rng = np.random.default_rng(13)
+    parts = []
+    for vehicle in ("nominal", "identified"):
+        for (model, tyre_model), n in zip(
+            COMBINATIONS, (1500, 999, 1, 2300, 700, 1000), strict=True
+        ):
+            parts.append(_part(rng, model, tyre_model, n).assign(vehicle=vehicle))
+    # one combination in two runs of rows: read by the filter
+    parts.append(_part(rng, "full_car", "point", 300).assign(vehicle="nominal"))
+    with TableWriter(tmp_path / "s.parquet") as writer:
+        for part in parts:
+            writer.write(part)
+    rows = CombinationRows(tmp_path / "s.parquet")
+    assert rows.has_vehicle and rows.vehicles() == ["identified", "nominal"]
+    path = tmp_path / "s.parquet"
+    assert rows.combinations() == distinct_rows(path, ["model", "tyre_model"])
+    columns = ["FL_load_N", "RR_airborne", "time_s"]
+    for vehicle in ("nominal", "identified", None):
+        assert rows.combinations(vehicle) == sorted(COMBINATIONS)
+        for model, tyre_model in COMBINATIONS:
+            filters = [("model", "=", model), ("tyre_model", "=", tyre_model)]
+            if vehicle is not None:
+                filters.append(("vehicle", "=", vehicle))
+            expected = read_table(path, columns=columns, filters=filters)
+            got = rows.read(columns, model, tyre_model, vehicle)
+            pd.testing.assert_frame_equal(got, expected, check_exact=True)

@@ -56,8 +56,8 @@ class GeneralOutput:
 
     Attributes
     ----------
-    filtered_mean, smoothed_mean : numpy.ndarray, shape (n, d)
-        x[k|k], x[k|n].
+    filtered_mean, smoothed_mean : numpy.ndarray, shape (n, d), or None
+        x[k|k], x[k|n] (None when :func:`kalman_general` was told not to keep them).
     predicted_load_N, predicted_load_variance_N2 : numpy.ndarray
         H x[k|k-1] and H P[k|k-1] H'.
     filtered_load_N, filtered_load_variance_N2 : numpy.ndarray
@@ -73,8 +73,8 @@ class GeneralOutput:
         Samples that took the plain recursion (start, gaps and their transients).
     """
 
-    filtered_mean: np.ndarray
-    smoothed_mean: np.ndarray
+    filtered_mean: np.ndarray | None
+    smoothed_mean: np.ndarray | None
     predicted_load_N: np.ndarray
     predicted_load_variance_N2: np.ndarray
     filtered_load_N: np.ndarray
@@ -363,6 +363,7 @@ def kalman_general(
     tolerance: float = DEFAULT_TOLERANCE,
     steady_covariance: np.ndarray | None = None,
     transient_cache: dict | None = None,
+    states: bool = True,
 ) -> GeneralOutput:
     """Kalman filter and RTS smoother of one channel (module docstring).
 
@@ -389,6 +390,9 @@ def kalman_general(
         Keeps the covariance steps of the transients (:class:`_Transients`) for the next call
         with the same model object, R and initial covariance (e.g. the spike passes of one
         channel, which differ only in the samples set missing).
+    states : bool
+        False: the state means (``filtered_mean``, ``smoothed_mean``, n x d) are not kept
+        (None), only the load moments (a long record's states are the bulk of the output).
 
     Returns
     -------
@@ -464,25 +468,41 @@ def kalman_general(
         node = child
         k += 1
 
+    del next_missing, missing_index
     used = np.flatnonzero(observed)[skip:]
     s = pred_var[used] + r
     v = z[used] - pred_load[used]
     loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
 
+    filtered_load = xf @ h
     if smooth and n > 1:
+        # without the states kept, x[k|n] overwrites x[k|k] (each step reads x[k|k] first)
         xs, smooth_var = _backward(
-            z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity
+            z,
+            model,
+            xf,
+            steady,
+            store,
+            transients,
+            p_ss,
+            pf_ss,
+            tolerance,
+            identity,
+            out=None if states else xf,
         )
     else:
         xs, smooth_var = xf.copy(), filt_var.copy()
+    smoothed_load = xs @ h
+    if not states:
+        xf = xs = None
     return GeneralOutput(
         filtered_mean=xf,
         smoothed_mean=xs,
         predicted_load_N=pred_load,
         predicted_load_variance_N2=pred_var,
-        filtered_load_N=xf @ h,
+        filtered_load_N=filtered_load,
         filtered_load_variance_N2=filt_var,
-        smoothed_load_N=xs @ h,
+        smoothed_load_N=smoothed_load,
         smoothed_load_variance_N2=smooth_var,
         log_likelihood=loglik,
         n_likelihood=int(used.size),
@@ -491,8 +511,12 @@ def kalman_general(
     )
 
 
-def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity):
-    """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,)."""
+def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, identity, out=None):
+    """RTS smoother pass (module docstring); returns x[k|n] (n, d) and H P[k|n] H' (n,).
+
+    ``out``: where x[k|n] is written (may be ``xf`` itself: every step reads x[k|k] before
+    it writes x[k|n]); default a new array.
+    """
     f, h = model.transition, model.observation
     n = z.size
     g_ss = pf_ss @ f.T @ np.linalg.inv(p_ss)
@@ -518,8 +542,9 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         marks = np.where(steady, -1, np.arange(n))
         marks[starts] = starts
         run_start = np.maximum.accumulate(marks)
+        del marks
 
-    xs = np.empty_like(xf)
+    xs = np.empty_like(xf) if out is None else out
     var = np.empty(n)
     xs[n - 1] = xf[n - 1]
     ps = transients.step[store[n - 1][1]][0] if (n - 1) in store else pf_ss
