@@ -71,24 +71,43 @@ def _same(result, reference, exact=True, atol=1e-9):
     pd.testing.assert_frame_equal(result.quality, reference.quality)
 
 
-def _write_mdf(path: Path, strain, speed, road, *, units=None, version="4.10") -> None:
-    units = units or {}
+#: What a logger leaves in a sample it marks invalid (``_write_mdf``'s ``invalid``): never read.
+INVALID_FILL = {"strain": 99.0, "speed": -1.0}
+
+
+def _marked(values: np.ndarray, invalid, kind: str):
+    """``values`` with the samples of the bool mask ``invalid`` overwritten, and the mask."""
+    if invalid is None or not np.any(invalid):
+        return values, None
+    values = values.copy()
+    values[invalid] = INVALID_FILL[kind]
+    return values, invalid
+
+
+def _write_mdf(
+    path: Path, strain, speed, road, *, units=None, version="4.10", invalid=None
+) -> None:
+    """The drive as one MDF file (strain, speed and road in their own groups); ``invalid``
+    maps a wheel or ``"speed"`` to a bool mask of samples written with invalidation bits."""
+    units, invalid = units or {}, invalid or {}
     mdf = MDF(version=version)
     t = strain["time_s"].to_numpy()
-    mdf.append(
-        [
-            Signal(strain[f"{w}_V"].to_numpy(), t, name=f"{w}_V", unit=units.get("strain", "V"))
-            for w in WHEELS
-        ],
-        comment="strain",
-    )
+    signals = []
+    for w in WHEELS:
+        values, bits = _marked(strain[f"{w}_V"].to_numpy(), invalid.get(w), "strain")
+        signals.append(
+            Signal(values, t, name=f"{w}_V", unit=units.get("strain", "V"), invalidation_bits=bits)
+        )
+    mdf.append(signals, comment="strain")
+    kmh, bits = _marked(speed["speed_kmh"].to_numpy(), invalid.get("speed"), "speed")
     mdf.append(
         [
             Signal(
-                speed["speed_kmh"].to_numpy(),
+                kmh,
                 speed["time_s"].to_numpy(),
                 name="speed",
                 unit=units.get("speed", "km/h"),
+                invalidation_bits=bits,
             )
         ],
         comment="speed",

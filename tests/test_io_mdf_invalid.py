@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from asammdf import MDF, Signal
-from test_io_formats import WHEELS, _frames, _ingest, _mdf_meta, _meta, _repo, _write_meta
+from test_io_formats import _frames, _ingest, _mdf_meta, _meta, _repo, _write_mdf, _write_meta
 
 #: 0-based sample indices marked invalid: a 0.1 s run on FL, single samples on FR, 1 s of speed.
 FL_BAD = np.arange(1000, 1020)
@@ -18,48 +17,17 @@ FR_BAD = np.array([5, 2500, 4000])
 SPEED_BAD = np.arange(120, 130)
 
 
-def _write(path, strain, speed, road):
-    t = strain["time_s"].to_numpy()
-    signals = []
-    for wheel in WHEELS:
-        bits = np.zeros(t.size, dtype=bool)
-        bits[{"FL": FL_BAD, "FR": FR_BAD}.get(wheel, [])] = True
-        values = strain[f"{wheel}_V"].to_numpy().copy()
-        values[bits] = 99.0  # what a logger leaves in an invalid sample: must not be read
-        signals.append(
-            Signal(
-                values,
-                t,
-                name=f"{wheel}_V",
-                unit="V",
-                invalidation_bits=bits if bits.any() else None,
-            )
-        )
-    mdf = MDF(version="4.10")
-    mdf.append(signals, comment="strain")
-    bits = np.zeros(len(speed), dtype=bool)
-    bits[SPEED_BAD] = True
-    kmh = speed["speed_kmh"].to_numpy().copy()
-    kmh[bits] = -1.0
-    mdf.append(
-        [
-            Signal(
-                kmh, speed["time_s"].to_numpy(), name="speed", unit="km/h", invalidation_bits=bits
-            )
-        ],
-        comment="speed",
-    )
-    index = np.arange(len(road), dtype=float)
-    mdf.append(
-        [
-            Signal(road["distance_m"].to_numpy(), index, name="distance", unit="m"),
-            Signal(road["left_mm"].to_numpy(), index, name="left", unit="mm"),
-            Signal(road["right_mm"].to_numpy(), index, name="right", unit="mm"),
-        ],
-        comment="road",
-    )
-    mdf.save(path, overwrite=True)
-    mdf.close()
+def _invalid(strain, speed) -> dict[str, np.ndarray]:
+    """The invalidation masks of the fixture: FL, FR and the speed."""
+    masks = {}
+    for name, bad, size in (
+        ("FL", FL_BAD, len(strain)),
+        ("FR", FR_BAD, len(strain)),
+        ("speed", SPEED_BAD, len(speed)),
+    ):
+        masks[name] = np.zeros(size, dtype=bool)
+        masks[name][bad] = True
+    return masks
 
 
 def test_invalid_samples_are_missing_values_counted_with_their_reason(tmp_path):
@@ -78,7 +46,14 @@ def test_invalid_samples_are_missing_values_counted_with_their_reason(tmp_path):
     reference = _ingest(ref_paths)
 
     paths = _repo(tmp_path / "mdf")
-    _write(paths.drive_dir("tiny") / "drive.mf4", strain_back.fillna(0.0), speed, road)
+    strain_mdf = strain_back.fillna(0.0)
+    _write_mdf(
+        paths.drive_dir("tiny") / "drive.mf4",
+        strain_mdf,
+        speed,
+        road,
+        invalid=_invalid(strain_mdf, speed),
+    )
     _write_meta(paths, _mdf_meta(_meta(paths), "drive.mf4"))
     result = _ingest(paths)
 
