@@ -345,23 +345,6 @@ def _fit_blocks(grid, fix_at, east, north):
     return blocks
 
 
-def _golden_max(fun, low: float, high: float, tol: float = 0.02) -> float:
-    inv = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = low, high
-    c, d = b - inv * (b - a), a + inv * (b - a)
-    fc, fd = fun(c), fun(d)
-    while b - a > tol:
-        if fc >= fd:
-            b, d, fd = d, c, fc
-            c = b - inv * (b - a)
-            fc = fun(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + inv * (b - a)
-            fd = fun(d)
-    return 0.5 * (a + b)
-
-
 def _rts(moments, grid_dt: np.ndarray):
     """RTS smoothed states and covariances (in units of r); ``grid_dt`` the grid's steps."""
     xp, pp, xf, pf = moments
@@ -449,7 +432,14 @@ def gps_track_speed(
             )
         )
     blocks = _fit_blocks(grid, fix_at, east, north)
-    log_ratio = _golden_max(lambda x: _profile_loglik(blocks, x), *LOG_RATIO_RANGE)
+    from scipy.optimize import minimize_scalar
+
+    log_ratio = minimize_scalar(
+        lambda x: -_profile_loglik(blocks, x),
+        bounds=LOG_RATIO_RANGE,
+        method="bounded",
+        options={"xatol": 0.01},
+    ).x
     ratio = 10.0**log_ratio
     innovations = np.full((fix_at.size, 2), np.nan)
     _, quad, count, _ = _filter(
