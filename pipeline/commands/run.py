@@ -137,9 +137,9 @@ def _drive_stage(config, paths: Paths, drive_id: str, stage: str, incremental: b
 
 def _preload() -> None:
     """Import every stage module here once, so that each forked stage process has them."""
-    from pipeline.fleet.executor import _stage_modules
+    from pipeline.fleet.executor import stage_modules
 
-    for name in _stage_modules():
+    for name in stage_modules():
         importlib.import_module(name)
 
 

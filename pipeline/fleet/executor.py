@@ -318,14 +318,16 @@ def _child(
 LAZY_IMPORTS: tuple[str, ...] = ("pyarrow.dataset", "pyarrow.pandas_compat")
 
 
-def _stage_modules() -> list[str]:
+def stage_modules() -> list[str]:
+    """Modules a worker imports before its first task: the executor, every per-drive stage
+    and the stages' lazy imports (forkserver preload, dask plugin, ``run --drive``'s parent)."""
     stages = [registry.stage(s).module for s in registry.PER_DRIVE_STAGES]
     return ["pipeline.fleet.executor", *stages, *LAZY_IMPORTS]
 
 
 def _context():
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(_stage_modules())
+    context.set_forkserver_preload(stage_modules())
     return context
 
 
@@ -421,7 +423,7 @@ def _run_dask(
     with Client(scheduler) as client:
         from pipeline.fleet.dask_plugin import ImportStages
 
-        client.register_plugin(ImportStages(_stage_modules()), name=ImportStages.name)
+        client.register_plugin(ImportStages(stage_modules()), name=ImportStages.name)
         meta = {}
         submitted = []  # holding the futures keeps their results on the cluster
         for rank, index in enumerate(order):
