@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import signal as sps
 
 from pipeline.analysis.compare import (
@@ -64,6 +66,59 @@ def test_spectra_match_scipy_and_parseval():
     out = agreement(measured, simulated, RATE_HZ)
     assert out["psd_peak_hz_measured"] == pytest.approx(5.0)
     assert out["correlation"] == pytest.approx(np.corrcoef(measured, simulated)[0, 1])
+
+
+def _bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a).tobytes()
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(16, 3000),
+    rate=st.sampled_from([50.0, 100.0, 200.0, 250.0, 1000.0]),
+    seed=st.integers(0, 2**32 - 1),
+    shared=st.booleans(),
+)
+def test_spectra_are_scipys_welch_and_csd_to_the_bit(n, rate, seed, shared):
+    # each record is transformed once, and the measured one kept for the next combination;
+    # the numbers must stay scipy's own (odd and even segments, one segment, records with
+    # gaps)
+    rng = np.random.default_rng(seed)
+    measured = 3000 + np.cumsum(rng.normal(0, 20, n))
+    cache = {"budget": [0]} if shared else None
+    for _ in range(3 if shared else 1):  # the later calls read the kept measured spectra
+        simulated = measured + rng.normal(0, 30, n)
+        if rng.random() < 0.3:
+            simulated[rng.integers(0, n, 3)] = np.nan
+        spectra = load_spectra(measured, simulated, rate, cache)
+        ok = np.isfinite(measured) & np.isfinite(simulated)
+        m, s = measured[ok], simulated[ok]
+        segment = int(min(m.size, max(64, round(rate * 4))))
+        f, pm = sps.welch(m, fs=rate, nperseg=segment)
+        _, ps = sps.welch(s, fs=rate, nperseg=segment)
+        _, pms = sps.csd(m, s, fs=rate, nperseg=segment)
+        assert _bits(spectra.frequency_hz) == _bits(f)
+        assert _bits(spectra.psd_measured_N2_per_hz) == _bits(pm)
+        assert _bits(spectra.psd_simulated_N2_per_hz) == _bits(ps)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            assert _bits(spectra.coherence) == _bits(np.abs(pms) ** 2 / (pm * ps))
+
+
+def test_measured_spectra_are_kept_within_the_budget(monkeypatch):
+    import pipeline.analysis.compare as compare
+
+    rng = np.random.default_rng(3)
+    records = [3000 + rng.normal(0, 50, 4000) for _ in range(3)]
+    budget = [0]
+    caches = [{"budget": budget} for _ in records]
+    one = compare.segment_spectra(records[0], compare.welch_transform(RATE_HZ, 800)).nbytes
+    monkeypatch.setattr(compare, "KEPT_SPECTRA_BYTES", 2 * one)
+    first = [load_spectra(m, m + 1.0, RATE_HZ, c) for m, c in zip(records, caches, strict=True)]
+    assert budget == [2 * one]
+    assert [c["welch"][3] is not None for c in caches] == [True, True, False]
+    again = [load_spectra(m, m + 1.0, RATE_HZ, c) for m, c in zip(records, caches, strict=True)]
+    for a, b in zip(first, again, strict=True):
+        assert _bits(a.coherence) == _bits(b.coherence)
 
 
 def test_agreement_of_identical_records():

@@ -146,6 +146,53 @@ def welch_segment(n_samples: int, sample_rate_hz: float) -> int:
     return int(min(n_samples, max(64, round(sample_rate_hz * 4))))
 
 
+#: Bytes of measured segment spectra kept for the next combination (per comparison table);
+#: beyond, a measured record's spectra are recomputed (the same numbers).
+KEPT_SPECTRA_BYTES = 32 * 1024 * 1024
+
+
+def welch_transform(sample_rate_hz: float, segment: int) -> sps.ShortTimeFFT:
+    """The short-time transform :func:`scipy.signal.welch` and :func:`scipy.signal.csd` use
+    with their defaults (periodic Hann window of ``segment`` samples, 50 % overlap, one-sided
+    density)."""
+    return sps.ShortTimeFFT(
+        sps.get_window("hann_periodic", segment),
+        segment - segment // 2,
+        sample_rate_hz,
+        fft_mode="onesided",
+        mfft=segment,
+        scale_to="psd",
+        phase_shift=None,
+    )
+
+
+def segment_spectra(record: np.ndarray, sft: sps.ShortTimeFFT) -> np.ndarray:
+    """The constant-detrended segment spectra (freq, segments) of ``record`` that ``welch``
+    and ``csd`` take their densities from.
+
+    The same calls as scipy's, so that :func:`mean_density` of them is bit-identical to
+    ``welch`` and ``csd`` (tests/test_analysis_compare.py), while each record is transformed
+    once for its PSD and every cross spectrum it takes part in.
+    """
+    segment = sft.m_num
+    overlap = segment // 2
+    n = record.shape[-1]
+    return sft.stft_detrend(
+        record, "constant", p0=0, p1=(n - overlap) // sft.hop, k_offset=segment // 2, axis=-1
+    )
+
+
+def mean_density(product: np.ndarray, sft: sps.ShortTimeFFT) -> np.ndarray:
+    """``csd``'s last steps on a (cross) spectrogram ``product`` (freq, segments) of
+    :func:`segment_spectra`: the one-sided doubling and the mean over segments (in place)."""
+    product = np.moveaxis(product, 0, -1)
+    product[..., 1 : -1 if sft.mfft % 2 == 0 else None] *= 2
+    product = np.moveaxis(product, -1, 0)
+    if product.shape[-1] > 1:
+        return product.mean(axis=-1)
+    return np.reshape(product, product.shape[:-1])
+
+
 def load_spectra(
     measured_N: np.ndarray,
     simulated_N: np.ndarray,
@@ -155,26 +202,38 @@ def load_spectra(
     """Welch PSD of each record (segment mean removed, Hann window, 50 % overlap) and their
     magnitude squared coherence ``|P_ms|^2 / (P_mm P_ss)``, where both records are finite.
 
+    The numbers of :func:`scipy.signal.welch` and :func:`scipy.signal.csd` (as
+    :func:`scipy.signal.coherence`), each record transformed once (:func:`segment_spectra`).
     ``measured_cache`` (a dict kept by the caller for one measured record) holds the measured
-    PSD for the next call with the same record and the same finite samples: the model x tyre
-    combinations compared with one measurement share it (the same numbers, computed once).
+    PSD for the next call with the same record and the same finite samples, and its segment
+    spectra while the list in its ``"budget"`` entry (bytes kept so far, shared by the
+    records of one table) stays within :data:`KEPT_SPECTRA_BYTES`: the model x tyre
+    combinations compared with one measurement share them (the same numbers, computed once).
     """
     ok = np.isfinite(measured_N) & np.isfinite(simulated_N)
     m, s = measured_N[ok], simulated_N[ok]
-    segment = welch_segment(m.size, sample_rate_hz)
-    # as scipy.signal.coherence, without computing the two PSDs twice
-    cached = None if measured_cache is None else measured_cache.get("welch")
+    sft = welch_transform(sample_rate_hz, welch_segment(m.size, sample_rate_hz))
+    cache = {} if measured_cache is None else measured_cache
+    cached = cache.get("welch")
     if cached is not None and cached[0] == sample_rate_hz and np.array_equal(cached[1], ok):
-        freq, pm = cached[2]
+        pm, measured = cached[2], cached[3]
+        if measured is None:  # beyond the budget: transformed again
+            measured = segment_spectra(m, sft)
     else:
-        freq, pm = sps.welch(m, fs=sample_rate_hz, nperseg=segment)
-        if measured_cache is not None:
-            measured_cache["welch"] = (sample_rate_hz, ok, (freq, pm))
-    _, ps = sps.welch(s, fs=sample_rate_hz, nperseg=segment)
-    _, pms = sps.csd(m, s, fs=sample_rate_hz, nperseg=segment)
+        measured = segment_spectra(m, sft)
+        pm = mean_density(measured.real**2 + measured.imag**2, sft)
+        budget = cache.get("budget")
+        kept = budget is not None and budget[0] + measured.nbytes <= KEPT_SPECTRA_BYTES
+        if kept:
+            budget[0] += measured.nbytes
+        cache["welch"] = (sample_rate_hz, ok, pm, measured if kept else None)
+    simulated = segment_spectra(s, sft)
+    ps = mean_density(simulated.real**2 + simulated.imag**2, sft)
+    # csd(x=m, y=s) is the mean of the cross spectrogram S_s conj(S_m)
+    pms = mean_density(simulated * measured.conj(), sft)
     with np.errstate(divide="ignore", invalid="ignore"):
         coh = np.abs(pms) ** 2 / (pm * ps)
-    return LoadSpectra(freq, pm, ps, coh)
+    return LoadSpectra(sft.f, pm, ps, coh)
 
 
 def agreement(
@@ -297,6 +356,7 @@ def comparison_table(
         cache["signature"] = signature
     measured_stats: dict[tuple[int, str], dict[str, float]] = cache.setdefault("stats", {})
     spectra_cache: dict[tuple[int, str], dict] = cache.setdefault("spectra", {})
+    budget = cache.setdefault("kept_spectra_bytes", [0])  # shared by the records' caches
     if inclusion is None:
         inclusion = section_inclusion(sections)
     flags = inclusion.set_index("section_id")
@@ -361,7 +421,8 @@ def comparison_table(
                     row[f"{source}_dlc_vehicle_static"] = (
                         row[f"{source}_std_N"] / reference if reference > 0 else np.nan
                     )
-                row |= agreement(measured, simulated_load, rate, spectra_cache.setdefault(key, {}))
+                spectra = spectra_cache.setdefault(key, {"budget": budget})
+                row |= agreement(measured, simulated_load, rate, spectra)
                 mean = row["measured_mean_N"]
                 row["bias_pct"] = (
                     100.0 * row["bias_N"] / mean if np.isfinite(mean) and mean > 0 else np.nan

@@ -21,7 +21,7 @@ from pipeline.schema import WHEELS
 from pipeline.vehicle.integrate import simulate_inputs
 from pipeline.vehicle.parameters import VehicleParameters
 from pipeline.vehicle.simulate import build_model
-from pipeline.vehicle.tyre import TyreParameters, static_deflection_m, wheel_inputs
+from pipeline.vehicle.tyre import ProfileWork, TyreParameters, static_deflection_m, wheel_inputs
 
 #: Tyre models whose contact length follows the tyre deflection.
 VARIABLE_LENGTH = ("line_arc", "line_chord")
@@ -85,10 +85,14 @@ def iter_matched(
     left_height_m: np.ndarray,
     right_height_m: np.ndarray,
     chunk_samples: int = CHUNK_SAMPLES,
+    work: ProfileWork | None = None,
 ) -> Iterator[MatchedChunk]:
     """Simulate ``model`` with ``tyre_model`` contact over the drive, ``chunk_samples`` at a time.
 
-    Parameters are those of :func:`simulate_matched`. The chunks are consecutive and cover
+    Parameters are those of :func:`simulate_matched`; ``work`` keeps the profile-wide work
+    of the tyre models (:class:`pipeline.vehicle.tyre.ProfileWork`) for the next chunk and,
+    if the caller passes the same one, for the next combination on the same profile arrays
+    (bit-identical results). The chunks are consecutive and cover
     every sample once. Chunk ``j + 1`` starts from the state at the last row of chunk ``j``,
     so the result is that of one simulation over the whole drive (to rounding, ~1e-11 of the
     load range): the tyre inputs are pointwise in the samples, the road rate is a central
@@ -106,7 +110,12 @@ def iter_matched(
     reach = 2.0 * max(t.radius_m for t in tyres.values())
     need_lo = float(np.min(distance)) - wheelbase - reach
     need_hi = float(np.max(distance)) + reach
-    x, left, right = _padded(profile_distance_m, left_height_m, right_height_m, need_lo, need_hi)
+    work = ProfileWork() if work is None else work
+    x, left, right = work.get(
+        ("padded", need_lo, need_hi),
+        (profile_distance_m, left_height_m, right_height_m),
+        lambda: _padded(profile_distance_m, left_height_m, right_height_m, need_lo, need_hi),
+    )
     track_width = vehicle.axle("front").half_track_m * 2.0
     model_of = build_model(vehicle, model)
     interval = float(np.median(np.diff(time_s)))
@@ -126,6 +135,7 @@ def iter_matched(
             model=tyre_model,
             track_width_m=track_width,
             deflection_m=deflection,
+            work=work,
         )
         rows = slice(first - lo, last - lo + 1)
         # np.gradient of the stencil rows: the same central (one-sided at the drive's ends)
@@ -189,6 +199,7 @@ def simulate_matched(
     left_height_m: np.ndarray,
     right_height_m: np.ndarray,
     chunk_samples: int = CHUNK_SAMPLES,
+    work: ProfileWork | None = None,
 ) -> MatchedResult:
     """Simulate ``model`` with ``tyre_model`` contact over the drive.
 
@@ -202,6 +213,9 @@ def simulate_matched(
         The profile in drive coordinates (already aligned), regular spacing, m.
     chunk_samples : int
         Samples simulated at a time (see :func:`iter_matched`).
+    work : ProfileWork, optional
+        Profile-wide tyre-model work shared with other calls on the same profile arrays
+        (see :func:`iter_matched`).
 
     Notes
     -----
@@ -222,6 +236,7 @@ def simulate_matched(
         left_height_m,
         right_height_m,
         chunk_samples,
+        work,
     ):
         rows = slice(chunk.start, chunk.stop)
         load[rows], airborne[rows], outside[rows] = (
@@ -318,19 +333,21 @@ def simulate_combination(
     right: np.ndarray,
     road_distance: np.ndarray | None = None,
     vehicle_label: str = schema.NOMINAL_VEHICLE,
+    work: ProfileWork | None = None,
 ) -> list[QualityRow]:
     """Simulate one combination chunk by chunk into ``sink``; its quality rows.
 
     ``distance`` (drive distance, m) is written; the car is placed on the profile ``x``,
     ``left``, ``right`` (m) at ``road_distance`` (m, on the profile's axis; default
     ``distance``). ``ids`` (n,) is each sample's section id; ``vehicle_label`` fills the
-    ``vehicle`` column (nominal, identified). Memory: one chunk of :func:`iter_matched`, not
-    the drive.
+    ``vehicle`` column (nominal, identified); ``work``: one
+    :class:`~pipeline.vehicle.tyre.ProfileWork` for every combination on the same profile
+    arrays. Memory: one chunk of :func:`iter_matched`, not the drive.
     """
     airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
     outside = np.empty(time.size, dtype=bool)
     on_road = distance if road_distance is None else road_distance
-    for chunk in iter_matched(vehicle, model, tyre_model, time, on_road, x, left, right):
+    for chunk in iter_matched(vehicle, model, tyre_model, time, on_road, x, left, right, work=work):
         rows = slice(chunk.start, chunk.stop)
         part = {
             schema.TIME: time[rows],

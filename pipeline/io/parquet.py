@@ -52,10 +52,10 @@ class TableWriter:
     """Write a table to ``path`` one frame at a time, atomically.
 
     The file is the one :func:`write_table` writes for the concatenation of the frames (same
-    row groups, same bytes), while only the current frame and less than one row group are in
-    memory. Every frame must have the same columns and dtypes. Use as a context manager: the
-    file appears at ``path`` when the block ends without an exception, else ``path`` is
-    untouched.
+    row groups, same bytes; unless :meth:`end_row_group` ends one early), while only the
+    current frame and less than one row group are in memory. Every frame must have the same
+    columns and dtypes. Use as a context manager: the file appears at ``path`` when the block
+    ends without an exception, else ``path`` is untouched.
 
     Examples
     --------
@@ -96,6 +96,12 @@ class TableWriter:
             if self._pending_rows == ROW_GROUP_ROWS:
                 self._flush()
         release_arrow_memory()
+
+    def end_row_group(self) -> None:
+        """End the current row group here: the next frame's rows start a new one (so that a
+        reader of one part of the table, e.g. one combination of ``simulated``, decodes
+        only its row groups)."""
+        self._flush()
 
     def _flush(self) -> None:
         if self._pending_rows:

@@ -40,6 +40,7 @@ from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
 from pipeline.segmentation.distance_map import DistanceMap
 from pipeline.vehicle.parameters import VehicleParameters
+from pipeline.vehicle.tyre import ProfileWork
 
 __all__ = ["LOAD_COLUMNS", "SimulatedLoads", "run_drive", "simulated_columns"]
 
@@ -176,6 +177,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     right = profile[schema.height("right")].to_numpy()
     simulated = combinations(config.simulation.models, config.simulation.tyre_models)
     simulated_path = paths.table("simulated", drive_id)
+    work = ProfileWork()  # the tyre models' profile-wide work, shared by every combination
     with TableWriter(simulated_path) as writer:
         for label, car in cars:
             for model, tyre_model in simulated:
@@ -192,7 +194,9 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
                     right,
                     on_road,
                     vehicle_label=label,
+                    work=work,
                 )
+                writer.end_row_group()  # a combination is read back alone: its own groups
     reference = reference_combination(
         simulated, (config.comparison.reference_model, config.comparison.reference_tyre_model)
     )

@@ -149,6 +149,34 @@ class WheelInputs:
     wheels: tuple[str, ...] = WHEELS
 
 
+class ProfileWork:
+    """The profile-wide part of :func:`effective_road_input`, kept for the next call on the
+    same profile arrays.
+
+    A drive is simulated chunk by chunk, for several vehicle models and cars, over one profile;
+    the checked grid, the slopes, the cumulative integral and the cam envelope of a track
+    depend on the profile (and the cam's size) only, not on the output points. They are
+    computed by the same operations on the same arrays as without the memo, so every result
+    is bit-identical; the memo only saves repeating them. Arrays are matched by identity and
+    held by the memo (an ``id`` is not reused while it lives), so a changed profile must be a
+    new array: do not modify a profile in place while its memo is in use.
+    """
+
+    def __init__(self) -> None:
+        self._items: dict[tuple, tuple[tuple, object]] = {}
+
+    def get(self, key: tuple, arrays: tuple, compute):
+        """``compute()``, or its value from an earlier call with the same ``key`` and the same
+        array objects ``arrays``."""
+        full = (key, *(id(a) for a in arrays))
+        hit = self._items.get(full)
+        if hit is not None and all(a is b for a, b in zip(hit[0], arrays, strict=True)):
+            return hit[1]
+        value = compute()
+        self._items[full] = (tuple(arrays), value)
+        return value
+
+
 # --------------------------------------------------------------------------------------------
 # Contact length
 # --------------------------------------------------------------------------------------------
@@ -220,6 +248,7 @@ def effective_road_input(
     texture_m: np.ndarray | None = None,
     texture_lateral_m: np.ndarray | None = None,
     cam: CamParameters = CamParameters(),
+    work: ProfileWork | None = None,
 ) -> EffectiveInput:
     """Effective road height and slope under a rolling tyre (see the module docstring).
 
@@ -253,13 +282,22 @@ def effective_road_input(
         tread width when None.
     cam : CamParameters
         Cam shape (``cam``).
+    work : ProfileWork, optional
+        Keeps the profile-wide work (checked grid, slopes, integrals, cam envelope) for the
+        next call on the same ``distance_m`` and ``height_m`` arrays (the chunks of a long
+        drive, other vehicle models); the same results, computed once. Not used with
+        texture or ``band``.
 
     Returns
     -------
     EffectiveInput
         Effective height (m), slope (m/m) and contact length (m) at the output points.
     """
-    x, h, q = _check_profile(distance_m, height_m, query_distance_m)
+    if work is None or texture_m is not None or model == "band":
+        work = ProfileWork()  # nothing kept beyond this call
+    profile = (distance_m, height_m)
+    x, h = work.get(("grid",), profile, lambda: _check_grid(distance_m, height_m))
+    q = _check_query(x, query_distance_m)
     dx = float(x[1] - x[0])
     if model not in MODELS:
         raise InputError(_SOURCE, "model", f"one of {', '.join(MODELS)}", repr(model))
@@ -268,10 +306,15 @@ def effective_road_input(
             raise InputError(_SOURCE, "static_deflection_m", "a deflection in m", "None")
         _check_positive(static_deflection_m, "static_deflection_m")
     d = _deflection_at(q, static_deflection_m, deflection_m, model)
-    line = h + _centre_texture(texture_m, texture_lateral_m, tyre_width_m, h.shape[0])
+    line = work.get(
+        ("line",),
+        profile,
+        lambda: h + _centre_texture(texture_m, texture_lateral_m, tyre_width_m, h.shape[0]),
+    )
 
     if model == "point":
-        hq, sq = _point(x, line, q)
+        slope = work.get(("slope",), profile, lambda: np.gradient(line, dx))
+        hq, sq = _point(x, line, q, slope)
         return EffectiveInput(q, hq, sq, np.zeros_like(q), model)
     if model == "band":
         line = _band_line(
@@ -280,9 +323,10 @@ def effective_road_input(
     kind = "arc" if model == "line_arc" else "chord"
     length = contact_length_m(d, tyre_radius_m, kind)
     if model == "cam":
-        hq, sq = _cam(x, line, q, length, tyre_radius_m, cam, dx)
+        hq, sq = _cam(x, line, q, length, tyre_radius_m, cam, dx, work, profile)
     else:
-        hq, sq = _moving_average(x, line, q, length)
+        integrals = work.get(("average",), profile, lambda: _average_integrals(x, line))
+        hq, sq = _moving_average(x, line, q, length, integrals)
     return EffectiveInput(q, hq, sq, length, model)
 
 
@@ -291,9 +335,13 @@ def effective_road_input(
 # --------------------------------------------------------------------------------------------
 
 
-def _point(x: np.ndarray, h: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    dx = x[1] - x[0]
-    return np.interp(q, x, h), np.interp(q, x, np.gradient(h, dx))
+def _point(
+    x: np.ndarray, h: np.ndarray, q: np.ndarray, slope: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Height and slope at ``q``; ``slope``: ``np.gradient(h, dx)`` if already at hand."""
+    if slope is None:
+        slope = np.gradient(h, x[1] - x[0])
+    return np.interp(q, x, h), np.interp(q, x, slope)
 
 
 def _integral_from_start(x: np.ndarray, h: np.ndarray, csum: np.ndarray, s: np.ndarray):
@@ -313,19 +361,28 @@ def _height_at(x: np.ndarray, h: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.interp(s, x, h)  # np.interp continues with the end values, as the model does
 
 
-def _moving_average(
-    x: np.ndarray, h: np.ndarray, q: np.ndarray, length: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _average_integrals(x: np.ndarray, h: np.ndarray):
+    """The output-independent part of :func:`_moving_average`: the profile's mean, the
+    mean-removed profile, its cumulative integral and its slope."""
     mean = float(np.mean(h))
     hc = h - mean  # keeps the cumulative integral small: less cancellation
     dx = x[1] - x[0]
     csum = np.concatenate(([0.0], np.cumsum(0.5 * dx * (hc[1:] + hc[:-1]))))
+    return mean, hc, csum, np.gradient(hc, dx)
+
+
+def _moving_average(
+    x: np.ndarray, h: np.ndarray, q: np.ndarray, length: np.ndarray, integrals=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Line-contact height and slope at ``q``; ``integrals``: :func:`_average_integrals`
+    of ``(x, h)`` if already at hand."""
+    mean, hc, csum, hc_slope = _average_integrals(x, h) if integrals is None else integrals
     lo, hi = q - 0.5 * length, q + 0.5 * length
     has = length > 0.0
     safe = np.where(has, length, 1.0)
     integral = _integral_from_start(x, hc, csum, hi) - _integral_from_start(x, hc, csum, lo)
     chord_slope = (_height_at(x, hc, hi) - _height_at(x, hc, lo)) / safe
-    hp, sp = _point(x, hc, q)
+    hp, sp = _point(x, hc, q, hc_slope)
     height = np.where(has, integral / safe, hp) + mean
     slope = np.where(has, chord_slope, sp)
     return height, slope
@@ -367,11 +424,27 @@ def _cam(
     tyre_radius_m: float,
     cam: CamParameters,
     dx: float,
+    work: ProfileWork | None = None,
+    profile: tuple = (),
 ) -> tuple[np.ndarray, np.ndarray]:
-    half, offset = _cam_geometry(tyre_radius_m, cam, dx)
     spacing = np.maximum(cam.ellips_shift * length, dx)
     # cam centres reach up to spacing/2 beyond the profile: evaluate w_cam on an extended grid
     extra = math.ceil(float(np.max(spacing)) / (2.0 * dx)) + 1
+    work = ProfileWork() if work is None else work
+    xe, w = work.get(
+        ("cam", tyre_radius_m, cam, dx, extra),
+        profile or (h,),
+        lambda: _cam_envelope(x, h, tyre_radius_m, cam, dx, extra),
+    )
+    front = np.interp(q + 0.5 * spacing, xe, w)
+    rear = np.interp(q - 0.5 * spacing, xe, w)
+    return 0.5 * (front + rear), (front - rear) / spacing
+
+
+def _cam_envelope(x, h, tyre_radius_m: float, cam: CamParameters, dx: float, extra: int):
+    """The basic function ``w_cam`` on the grid extended by ``extra`` points at each end:
+    its distances and values."""
+    half, offset = _cam_geometry(tyre_radius_m, cam, dx)
     pad = half + extra
     hp = np.concatenate((np.full(pad, h[0]), h, np.full(pad, h[-1])))
     m = h.shape[0] + 2 * extra
@@ -380,9 +453,7 @@ def _cam(
         # extended point e is grid point e - extra; its sample k - half is hp[e + k]
         np.maximum(w, hp[k : k + m] - offset[k], out=w)
     xe = x[0] + (np.arange(m) - extra) * dx
-    front = np.interp(q + 0.5 * spacing, xe, w)
-    rear = np.interp(q - 0.5 * spacing, xe, w)
-    return 0.5 * (front + rear), (front - rear) / spacing
+    return xe, w
 
 
 # --------------------------------------------------------------------------------------------
@@ -611,6 +682,7 @@ def wheel_inputs(
     track_width_m: float | None = None,
     deflection_m: np.ndarray | None = None,
     cam: CamParameters = CamParameters(),
+    work: ProfileWork | None = None,
 ) -> WheelInputs:
     """Effective road inputs of the four wheels along a drive.
 
@@ -637,6 +709,9 @@ def wheel_inputs(
     deflection_m : ndarray, shape (n, 4), optional
         Tyre deflections per sample and wheel, m (variable-length models).
     cam : CamParameters
+    work : ProfileWork, optional
+        Profile-wide work kept between calls on the same profile arrays (see
+        :func:`effective_road_input`): pass one to the calls of every chunk of a drive.
 
     Returns
     -------
@@ -675,6 +750,7 @@ def wheel_inputs(
             track_width_m=track_width_m,
             texture_m=texture,
             cam=cam,
+            work=work,
         )
         heights[:, col] = result.height_m
         slopes[:, col] = result.slope
@@ -692,7 +768,8 @@ def _check_positive(value: float | None, name: str) -> None:
         raise InputError(_SOURCE, name, "a positive finite number", repr(value))
 
 
-def _check_profile(distance_m, height_m, query_distance_m):
+def _check_grid(distance_m, height_m) -> tuple[np.ndarray, np.ndarray]:
+    """The profile as float arrays on its exact regular grid (InputError where it is not)."""
     x = np.asarray(distance_m, dtype=float)
     h = np.asarray(height_m, dtype=float)
     if x.ndim != 1 or x.shape[0] < 2 or h.shape != x.shape:
@@ -713,7 +790,11 @@ def _check_profile(distance_m, height_m, query_distance_m):
             "a regular increasing grid",
             f"steps {float(np.min(step))} to {float(np.max(step))} m",
         )
-    x = x[0] + dx * np.arange(x.shape[0])  # exact regular grid
+    return x[0] + dx * np.arange(x.shape[0]), h  # exact regular grid
+
+
+def _check_query(x: np.ndarray, query_distance_m) -> np.ndarray:
+    """The output points as a float array inside the profile grid ``x`` (default: ``x``)."""
     if query_distance_m is None:
         q = x.copy()
     else:
@@ -728,7 +809,7 @@ def _check_profile(distance_m, height_m, query_distance_m):
                 f"points within the profile {x[0]} to {x[-1]} m",
                 f"{float(q.min())} to {float(q.max())} m",
             )
-    return x, h, q
+    return q
 
 
 def _deflection_at(q, static_deflection_m, deflection_m, model: str) -> np.ndarray:

@@ -1,0 +1,155 @@
+"""The tyre models' profile-wide work kept between calls (ProfileWork) changes no bit, and a
+``simulated`` table whose combinations end their row groups reads back the same frames.
+
+The profile here is made in the test (a random walk with a bump and a step, on its own grid),
+not by pipeline.synth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline import schema
+from pipeline.analysis.matched import simulate_matched
+from pipeline.io.parquet import TableWriter, read_table
+from pipeline.io.simulated import CombinationRows
+from pipeline.io.vehicle import read_vehicle_file
+from pipeline.vehicle.tyre import ProfileWork, effective_road_input, wheel_inputs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _profile(seed: int, n: int = 6000, dx: float = 0.04):
+    rng = np.random.default_rng(seed)
+    x = -15.0 + dx * np.arange(n)
+    h = np.cumsum(rng.normal(0.0, 4e-4, n))  # a rough random walk
+    h += 0.02 * np.exp(-(((x - 60.0) / 0.3) ** 2))  # a bump
+    h[x > 150.0] += 0.01  # a step
+    return x, h
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("model", ["point", "line_static", "line_chord", "line_arc", "cam"])
+def test_kept_profile_work_gives_the_same_bits_as_fresh_calls(model):
+    x, h = _profile(1)
+    rng = np.random.default_rng(2)
+    work = ProfileWork()
+    for radius in (0.31, 0.33):  # a second tyre on the same profile: its own cam envelope
+        for lo in (0.0, 40.0, 90.0):  # chunks of a drive
+            q = np.sort(rng.uniform(lo, lo + 60.0, 900))
+            deflection = rng.uniform(0.005, 0.03, q.size)
+            kwargs = dict(
+                tyre_radius_m=radius,
+                model=model,
+                static_deflection_m=0.015,
+                deflection_m=deflection,
+                query_distance_m=q,
+            )
+            kept = effective_road_input(x, h, work=work, **kwargs)
+            fresh = effective_road_input(x, h, **kwargs)
+            for name in ("height_m", "slope", "contact_length_m"):
+                assert _same_bits(getattr(kept, name), getattr(fresh, name)), name
+
+
+def test_a_new_profile_array_is_not_answered_from_the_memo():
+    x, h = _profile(3)
+    other = h[::-1].copy()  # same grid and shape, other heights
+    q = np.linspace(0.0, 200.0, 500)
+    work = ProfileWork()
+    for model in ("point", "line_static", "cam"):
+        kwargs = dict(tyre_radius_m=0.31, model=model, static_deflection_m=0.015)
+        first = effective_road_input(x, h, query_distance_m=q, work=work, **kwargs)
+        second = effective_road_input(x, other, query_distance_m=q, work=work, **kwargs)
+        fresh = effective_road_input(x, other, query_distance_m=q, **kwargs)
+        assert _same_bits(second.height_m, fresh.height_m)
+        assert not np.allclose(second.height_m, first.height_m)
+
+
+def test_texture_is_never_kept():
+    x, h = _profile(4)
+    q = np.linspace(0.0, 200.0, 400)
+    texture = np.random.default_rng(5).normal(0.0, 1e-3, h.size)
+    work = ProfileWork()
+    kwargs = dict(tyre_radius_m=0.31, model="line_static", static_deflection_m=0.015)
+    plain = effective_road_input(x, h, query_distance_m=q, work=work, **kwargs)
+    textured = effective_road_input(
+        x, h, query_distance_m=q, work=work, texture_m=texture, **kwargs
+    )
+    assert not np.allclose(plain.height_m, textured.height_m)
+    again = effective_road_input(x, h, query_distance_m=q, work=work, **kwargs)
+    assert _same_bits(again.height_m, plain.height_m)
+
+
+def test_wheel_inputs_and_matched_simulation_with_one_work_for_every_combination():
+    vehicle = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
+    x, left = _profile(6)
+    _, right = _profile(7)
+    time = np.arange(0.0, 6.0, 1 / 400)
+    distance = 5.0 + 26.0 * time
+    work = ProfileWork()
+    for model in ("quarter_car", "full_car"):
+        for tyre in ("point", "line_chord", "cam"):
+            args = (vehicle, model, tyre, time, distance, x, left, right)
+            kept = simulate_matched(*args, chunk_samples=700, work=work)
+            fresh = simulate_matched(*args, chunk_samples=700)
+            assert _same_bits(kept.load_N, fresh.load_N), (model, tyre)
+            assert _same_bits(kept.effective_height_m, fresh.effective_height_m)
+            np.testing.assert_array_equal(kept.airborne, fresh.airborne)
+    # wheel_inputs passes it through to every wheel
+    from pipeline.analysis.matched import tyre_parameters
+
+    tyres = tyre_parameters(vehicle)
+    kwargs = dict(front_tyre=tyres["front"], rear_tyre=tyres["rear"], model="cam")
+    kept = wheel_inputs(x, left, right, distance, 2.7, work=work, **kwargs)
+    fresh = wheel_inputs(x, left, right, distance, 2.7, **kwargs)
+    assert _same_bits(kept.height_m, fresh.height_m) and _same_bits(kept.slope, fresh.slope)
+
+
+def test_combinations_that_end_their_row_groups_read_back_as_before(tmp_path, monkeypatch):
+    import pipeline.io.parquet as parquet
+
+    monkeypatch.setattr(parquet, "ROW_GROUP_ROWS", 1000)
+    keys = [("full_car", "point", "nominal"), ("full_car", "cam", "nominal"), ("q", "p", "x")]
+    sizes = [2300, 700, 1500]
+    frames = []
+    rng = np.random.default_rng(8)
+    for (model, tyre, car), n in zip(keys, sizes, strict=True):
+        frames.append(
+            pd.DataFrame(
+                {
+                    schema.TIME: np.arange(n) * 1e-3,
+                    schema.MODEL: model,
+                    schema.TYRE_MODEL: tyre,
+                    schema.VEHICLE: car,
+                    "FL_load_N": rng.normal(4000.0, 300.0, n),
+                }
+            )
+        )
+    whole = tmp_path / "whole.parquet"
+    split = tmp_path / "split.parquet"
+    with TableWriter(whole) as writer:
+        for frame in frames:
+            writer.write(frame)
+    with TableWriter(split) as writer:
+        for frame in frames:
+            writer.write(frame)
+            writer.end_row_group()
+    groups = [pq.ParquetFile(split).metadata.row_group(g).num_rows for g in range(5)]
+    assert groups == [1000, 1000, 300, 700, 1000] and pq.ParquetFile(split).num_row_groups == 6
+    assert read_table(whole).equals(read_table(split))
+    rows = CombinationRows(split)
+    for (model, tyre, car), frame in zip(keys, frames, strict=True):
+        got = rows.read(["FL_load_N"], model, tyre, car)
+        filtered = read_table(
+            whole, ["FL_load_N"], filters=schema.combination_filter(model, tyre, car)
+        )
+        pd.testing.assert_frame_equal(got, filtered)
+        np.testing.assert_array_equal(got["FL_load_N"].to_numpy(), frame["FL_load_N"].to_numpy())
