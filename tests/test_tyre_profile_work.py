@@ -153,3 +153,62 @@ def test_combinations_that_end_their_row_groups_read_back_as_before(tmp_path, mo
         )
         pd.testing.assert_frame_equal(got, filtered)
         np.testing.assert_array_equal(got["FL_load_N"].to_numpy(), frame["FL_load_N"].to_numpy())
+
+
+def test_contact_zone_geometry_one_array_at_a_time_is_the_direct_formula():
+    from pipeline.vehicle.tyre_stats import contact_zone_geometry
+
+    x, h = _profile(9, n=20_000, dx=0.01)
+    h[5000:5100] = 0.0  # a flat stretch: infinite radii
+    length = 0.137
+    table = contact_zone_geometry(x, h, length)
+    dx = x[1] - x[0]
+    half = int(np.floor(0.5 * length / dx + 1e-9))
+    with np.errstate(divide="ignore"):
+        radius = 1.0 / np.abs((h[2:] - 2.0 * h[1:-1] + h[:-2]) / dx**2)
+    slope = np.arctan(np.diff(h) / dx)
+    n = x.size
+    window = np.array([radius[i : i + 2 * half + 1].min() for i in range(radius.size - 2 * half)])
+    pitch = np.arctan((h[2 * half + 1 : n - 1] - h[1 : n - 2 * half - 1]) / (2 * half * dx))
+    p = list(table["percentile"])
+    expected = {
+        "curvature_radius_m": np.percentile(radius, p, method="nearest"),
+        "min_curvature_radius_in_contact_m": np.percentile(window, p, method="nearest"),
+        "slope_angle_rad": np.percentile(slope[1 : n - 2], p),
+        "contact_pitch_angle_rad": np.percentile(pitch, p),
+    }
+    for name, values in expected.items():
+        assert _same_bits(table[name].to_numpy(), values), name
+
+
+def test_tyre_effects_from_one_wheel_at_a_time_equal_those_from_the_whole_record():
+    from pipeline.analysis.matched import (
+        tyre_deflection_m,
+        tyre_parameters,
+        wheel_tyre_deflection_m,
+    )
+    from pipeline.analysis.tyre_effects import tyre_effects_table
+
+    vehicle = read_vehicle_file(ROOT / "raw" / "vehicles" / "sample-sedan.yaml")
+    x, left = _profile(10)
+    _, right = _profile(11)
+    profile = pd.DataFrame({schema.DISTANCE: x, "left_height_m": left, "right_height_m": right})
+    rng = np.random.default_rng(12)
+    loads = {
+        ("full_car", tyre): vehicle.static_wheel_load_N + rng.normal(0, 900.0, (3000, 4))
+        for tyre in ("point", "cam")
+    }
+    reference = loads[("full_car", "point")]
+    whole = tyre_deflection_m(vehicle, reference)
+    for k in range(4):
+        assert _same_bits(wheel_tyre_deflection_m(vehicle, reference[:, k].copy(), k), whole[:, k])
+    front = tyre_parameters(vehicle)["front"]
+    a = tyre_effects_table(profile, front, whole, loads, excerpt_m=50.0)
+    b = tyre_effects_table(
+        profile,
+        front,
+        lambda k: wheel_tyre_deflection_m(vehicle, reference[:, k].copy(), k),
+        loads,
+        excerpt_m=50.0,
+    )
+    pd.testing.assert_frame_equal(a, b, check_exact=True)

@@ -260,6 +260,15 @@ def tyre_deflection_m(vehicle: VehicleParameters, wheel_load_N: np.ndarray) -> n
     return np.maximum(wheel_load_N, 0.0) / stiffness
 
 
+def wheel_tyre_deflection_m(
+    vehicle: VehicleParameters, wheel_load_N: np.ndarray, k: int
+) -> np.ndarray:
+    """Column ``k`` (WHEELS order) of :func:`tyre_deflection_m` from that wheel's loads
+    alone, shape (n,), m (the same numbers, one wheel in memory)."""
+    stiffness = vehicle.wheel_axle(WHEELS[k]).tyre_stiffness_N_per_m
+    return np.maximum(wheel_load_N, 0.0) / np.float64(stiffness)
+
+
 def _padded(x, left, right, lo, hi):
     spacing = float(np.median(np.diff(x)))
     before = np.arange(np.floor((lo - x[0]) / spacing), 0) * spacing + x[0] if lo < x[0] else []
@@ -347,16 +356,20 @@ def simulate_combination(
     airborne = np.empty((time.size, len(schema.WHEELS)), dtype=bool)
     outside = np.empty(time.size, dtype=bool)
     on_road = distance if road_distance is None else road_distance
+    labels = {schema.MODEL: model, schema.TYRE_MODEL: tyre_model, schema.VEHICLE: vehicle_label}
+    constant: dict = {}  # the label columns, made once and sliced per chunk (the same frames)
     for chunk in iter_matched(vehicle, model, tyre_model, time, on_road, x, left, right, work=work):
         rows = slice(chunk.start, chunk.stop)
+        size = chunk.stop - chunk.start
+        if not constant or len(constant[schema.MODEL]) < size:
+            index = pd.RangeIndex(max(size, CHUNK_SAMPLES + 1))
+            constant = {k: pd.Series(v, index=index).array for k, v in labels.items()}
         part = {
             schema.TIME: time[rows],
             schema.DISTANCE: distance[rows],
             schema.SECTION_ID: ids[rows],
-            schema.MODEL: model,
-            schema.TYRE_MODEL: tyre_model,
-            schema.VEHICLE: vehicle_label,
         }
+        part |= {k: v[:size] for k, v in constant.items()}
         for k, wheel in enumerate(schema.WHEELS):
             part[schema.load(wheel)] = chunk.load_N[:, k]
             part[f"{wheel}_airborne"] = chunk.airborne[:, k]

@@ -17,7 +17,7 @@ Four analyses, told apart by the ``analysis`` column:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -41,7 +41,7 @@ TEXTURE_INTERVAL_M = 0.0025
 def tyre_effects_table(
     profile: pd.DataFrame,
     front_tyre: TyreParameters,
-    deflection_m: np.ndarray,
+    deflection_m: np.ndarray | Callable[[int], np.ndarray],
     loads_by_model: Mapping[tuple[str, str], np.ndarray],
     *,
     dispersion_models: tuple[str, ...] = ("point", "line_static", "line_chord", "band", "cam"),
@@ -56,8 +56,10 @@ def tyre_effects_table(
         ``distance_m``, ``left_height_m``, ``right_height_m`` on a regular grid (m).
     front_tyre : TyreParameters
         Geometry and static deflection of the front tyres.
-    deflection_m : ndarray, shape (n, 4)
-        Simulated tyre deflection of the reference model per wheel, m.
+    deflection_m : ndarray, shape (n, 4), or callable
+        Simulated tyre deflection of the reference model per wheel, m; or a function of the
+        wheel's column ``k`` (WHEELS order) giving ``deflection_m[:, k]``, so that one
+        wheel's record is in memory at a time.
     loads_by_model : mapping
         ``(vehicle model, tyre model)`` -> wheel loads, shape (n, 4), N.
     texture_rms_m : float
@@ -101,7 +103,9 @@ def tyre_effects_table(
         zone = contact_zone_geometry(fine, np.interp(fine, x, height), static_length)
         parts.append(zone.assign(analysis="contact_zone", track=track))
     for k, wheel in enumerate(schema.WHEELS):
-        lengths = contact_length_distribution(deflection_m[:, k], front_tyre.radius_m)
+        column = deflection_m(k) if callable(deflection_m) else deflection_m[:, k]
+        lengths = contact_length_distribution(column, front_tyre.radius_m)
+        del column
         parts.append(lengths.assign(analysis="contact_length", wheel=wheel))
     for vehicle_model in sorted({model for model, _ in loads_by_model}):
         parts += _response_differences(vehicle_model, loads_by_model)

@@ -26,8 +26,8 @@ from pipeline.analysis.matched import (
     section_index,
     simulate_combination,
     simulated_columns,
-    tyre_deflection_m,
     tyre_parameters,
+    wheel_tyre_deflection_m,
 )
 from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
@@ -202,10 +202,11 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     )
     effects_car = cars[0][0]
     loads_by_model = SimulatedLoads(simulated_path, simulated, effects_car)
+    car = dict(cars)[effects_car]
     effects = tyre_effects_table(
         profile,
-        tyre_parameters(dict(cars)[effects_car])["front"],
-        tyre_deflection_m(dict(cars)[effects_car], loads_by_model[reference]),
+        tyre_parameters(car)["front"],
+        lambda k: wheel_tyre_deflection_m(car, loads_by_model.wheel(reference, k), k),
         loads_by_model,
         texture_rms_m=config.simulation.texture_rms_m,
     )

@@ -273,27 +273,41 @@ def contact_zone_geometry(
             f"between {2 * dx} m and the profile length",
             f"{contact_length_m} m",
         )
-    second = (h[2:] - 2.0 * h[1:-1] + h[:-2]) / dx**2  # at points 1..n-2
-    with np.errstate(divide="ignore"):
-        radius = 1.0 / np.abs(second)
-    slope_angle = np.arctan(np.diff(h) / dx)
-    # tyre positions i = half+1 .. n-half-2: curvature points i-half..i+half must exist
-    # (1 <= i-half, i+half <= n-2); slices rather than index arrays (profiles of tens of km
-    # on a 1 cm grid)
+    # one profile-long array at a time beside the profile (tens of km on a 1 cm grid): each
+    # distribution is taken, and its array let go, before the next is made
+    p = list(percentiles)
     n = x.size
+    radius = h[2:] - 2.0 * h[1:-1]  # curvature at points 1..n-2, in place:
+    radius += h[:-2]
+    radius /= dx**2
+    np.abs(radius, out=radius)
+    with np.errstate(divide="ignore"):
+        np.divide(1.0, radius, out=radius)
+    # tyre positions i = half+1 .. n-half-2: curvature points i-half..i+half must exist
+    # (1 <= i-half, i+half <= n-2); slices rather than index arrays
     window = np.lib.stride_tricks.sliding_window_view(radius, 2 * half + 1)
     min_radius = window.min(axis=1)  # one row per tyre position
-    pitch = np.arctan((h[2 * half + 1 : n - 1] - h[1 : n - 2 * half - 1]) / (2 * half * dx))
-    in_zone_radius = radius  # curvature points 1..n-2: all lie in some contact zone
-    in_zone_slope = slope_angle[1 : n - 2]
-    p = list(percentiles)
+    del window
+    # "nearest": radii may be inf (straight segments), which interpolation turns to NaN;
+    # curvature points 1..n-2 all lie in some contact zone
+    curvature = np.percentile(radius, p, method="nearest")
+    del radius
+    min_curvature = np.percentile(min_radius, p, method="nearest")
+    del min_radius
+    slope_angle = np.diff(h)
+    slope_angle /= dx
+    np.arctan(slope_angle, out=slope_angle)
+    slope = np.percentile(slope_angle[1 : n - 2], p)
+    del slope_angle
+    pitch = h[2 * half + 1 : n - 1] - h[1 : n - 2 * half - 1]
+    pitch /= 2 * half * dx
+    np.arctan(pitch, out=pitch)
     return pd.DataFrame(
         {
             "percentile": p,
-            # "nearest": radii may be inf (straight segments), which interpolation turns to NaN
-            "curvature_radius_m": np.percentile(in_zone_radius, p, method="nearest"),
-            "min_curvature_radius_in_contact_m": np.percentile(min_radius, p, method="nearest"),
-            "slope_angle_rad": np.percentile(in_zone_slope, p),
+            "curvature_radius_m": curvature,
+            "min_curvature_radius_in_contact_m": min_curvature,
+            "slope_angle_rad": slope,
             "contact_pitch_angle_rad": np.percentile(pitch, p),
         }
     )
