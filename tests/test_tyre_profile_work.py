@@ -212,3 +212,42 @@ def test_tyre_effects_from_one_wheel_at_a_time_equal_those_from_the_whole_record
         excerpt_m=50.0,
     )
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_simulated_write_options_change_the_encoding_not_the_values(tmp_path):
+    from pipeline.analysis.matched import simulated_columns
+    from pipeline.io.simulated import write_options
+
+    rng = np.random.default_rng(13)
+    n = 5000
+    frame = pd.DataFrame(
+        {
+            schema.TIME: np.arange(n) * 1e-3,
+            schema.DISTANCE: np.cumsum(rng.uniform(0.0, 0.03, n)),
+            schema.SECTION_ID: np.repeat(np.arange(5), n // 5),
+            schema.MODEL: "full_car",
+            schema.TYRE_MODEL: "cam",
+            schema.VEHICLE: "nominal",
+            **{schema.load(w): rng.normal(4000.0, 500.0, n) for w in schema.WHEELS},
+            **{f"{w}_airborne": rng.random(n) < 0.01 for w in schema.WHEELS},
+        },
+        columns=simulated_columns(),
+    )
+    plain, encoded = tmp_path / "plain.parquet", tmp_path / "encoded.parquet"
+    with TableWriter(plain) as writer:
+        writer.write(frame)
+    with TableWriter(encoded, options=write_options(simulated_columns())) as writer:
+        writer.write(frame)
+    assert read_table(plain).equals(read_table(encoded))
+    assert pq.read_schema(plain).equals(pq.read_schema(encoded), check_metadata=True)
+    group = pq.ParquetFile(encoded).metadata.row_group(0)
+    encodings = {group.column(i).path_in_schema: group.column(i).encodings for i in range(14)}
+    assert "BYTE_STREAM_SPLIT" in encodings["FL_load_N"]
+    assert "RLE_DICTIONARY" in encodings[schema.MODEL]
+    assert "RLE_DICTIONARY" not in encodings["FL_load_N"]
+    # the filtered read (report, export) and the run reader (compare) see the same rows
+    filtered = read_table(
+        encoded, ["FL_load_N"], filters=schema.combination_filter("full_car", "cam", "nominal")
+    )
+    runs = CombinationRows(encoded).read(["FL_load_N"], "full_car", "cam", "nominal")
+    pd.testing.assert_frame_equal(filtered, runs)

@@ -64,9 +64,16 @@ class TableWriter:
     ...         writer.write(part)
     """
 
-    def __init__(self, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: dict[str, str] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
         self._path = Path(path)
         self._metadata = metadata
+        # pyarrow ParquetWriter options beyond the defaults (e.g. per-column encodings)
+        self._options = _WRITE_OPTIONS | dict(options or {})
         self._atomic = None
         self._writer: pq.ParquetWriter | None = None
         self._pending: list[pa.Table] = []
@@ -83,7 +90,7 @@ class TableWriter:
         if self._writer is None:
             # the schema (with its pandas metadata) of the first rows is the file's
             self._writer = pq.ParquetWriter(
-                self._tmp, to_arrow(frame.iloc[:0], self._metadata).schema, **_WRITE_OPTIONS
+                self._tmp, to_arrow(frame.iloc[:0], self._metadata).schema, **self._options
             )
         start = 0
         while start < len(frame):

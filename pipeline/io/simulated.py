@@ -22,6 +22,19 @@ from pipeline.io.parquet import read_table, release_arrow_memory
 Key = tuple[str, str, str | None]
 
 
+def write_options(columns: list[str]) -> dict:
+    """Parquet encodings of a ``simulated`` table with ``columns``: dictionaries only for the
+    key and section columns (few distinct values), the float columns byte-stream-split
+    (a dictionary of millions of distinct loads is built and then dropped by the writer;
+    split bytes compress better). The values read back are the same."""
+    keys = [schema.MODEL, schema.TYRE_MODEL, schema.VEHICLE, schema.SECTION_ID]
+    floats = [c for c in columns if c in (schema.TIME, schema.DISTANCE) or c.endswith("_load_N")]
+    return {
+        "use_dictionary": [c for c in keys if c in columns],
+        "column_encoding": {c: "BYTE_STREAM_SPLIT" for c in floats},
+    }
+
+
 class CombinationRows:
     """Row runs of each (model, tyre model, vehicle) of a ``simulated`` table at ``path``.
 

@@ -34,7 +34,7 @@ from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
 from pipeline.io.parquet import TableWriter, read_table, write_table
-from pipeline.io.simulated import CombinationRows
+from pipeline.io.simulated import CombinationRows, write_options
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
@@ -178,7 +178,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     simulated = combinations(config.simulation.models, config.simulation.tyre_models)
     simulated_path = paths.table("simulated", drive_id)
     work = ProfileWork()  # the tyre models' profile-wide work, shared by every combination
-    with TableWriter(simulated_path) as writer:
+    with TableWriter(simulated_path, options=write_options(simulated_columns())) as writer:
         for label, car in cars:
             for model, tyre_model in simulated:
                 rows += simulate_combination(
