@@ -33,7 +33,7 @@ from pipeline.analysis.tyre_effects import tyre_effects_table
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.drive import NOT_SIMULATED, read_drive_meta
-from pipeline.io.parquet import TableWriter, read_table, write_table
+from pipeline.io.parquet import TableWriter, read_table, release_arrow_memory, write_table
 from pipeline.io.simulated import CombinationRows, write_options
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
@@ -197,6 +197,10 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
                     work=work,
                 )
                 writer.end_row_group()  # a combination is read back alone: its own groups
+    # the drive-long inputs and the kept profile work are done with: not beside the tyre
+    # effects' own drive-long records (the stage's peak on a one-hour drive)
+    del time, distance, on_road, ids, work
+    release_arrow_memory()
     reference = reference_combination(
         simulated, (config.comparison.reference_model, config.comparison.reference_tyre_model)
     )
