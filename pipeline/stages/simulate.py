@@ -177,9 +177,12 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     right = profile[schema.height("right")].to_numpy()
     simulated = combinations(config.simulation.models, config.simulation.tyre_models)
     simulated_path = paths.table("simulated", drive_id)
-    work = ProfileWork()  # the tyre models' profile-wide work, shared by every combination
+    work = None
     with TableWriter(simulated_path, options=write_options(simulated_columns())) as writer:
         for label, car in cars:
+            # the tyre models' profile-wide work, shared by the car's combinations (one car's
+            # at a time: the cars' tyres and wheelbases may differ)
+            work = ProfileWork()
             for model, tyre_model in simulated:
                 rows += simulate_combination(
                     writer,
