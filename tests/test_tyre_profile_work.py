@@ -146,6 +146,12 @@ def test_combinations_that_end_their_row_groups_read_back_as_before(tmp_path, mo
     assert groups == [1000, 1000, 300, 700, 1000] and pq.ParquetFile(split).num_row_groups == 6
     assert read_table(whole).equals(read_table(split))
     rows = CombinationRows(split)
+    # the runs from the row groups' statistics are those from decoding every group
+    import pipeline.io.simulated as simulated
+
+    monkeypatch.setattr(simulated, "_constant_key", lambda *args: None)
+    assert CombinationRows(split)._runs == rows._runs == CombinationRows(whole)._runs
+    monkeypatch.undo()
     for (model, tyre, car), frame in zip(keys, frames, strict=True):
         got = rows.read(["FL_load_N"], model, tyre, car)
         filtered = read_table(

@@ -3,9 +3,10 @@
 The simulate stage writes each (model, tyre model, car) as one run of consecutive rows. A
 filtered read (``read_table(..., filters=...)``) decodes and tests the three key columns of
 every row group it touches, about a second per 10^6 rows; :class:`CombinationRows` finds the
-runs once from the key columns' dictionary indices and then reads only the wanted columns of
-the row groups a run spans. The frames are the filtered read's (same rows, order, dtypes and
-values); a combination that is not one run is read by the filter.
+runs once - from the key columns' statistics where a row group holds one combination (as the
+simulate stage writes them), else from their dictionary indices - and then reads only the
+wanted columns of the row groups a run spans. The frames are the filtered read's (same rows,
+order, dtypes and values); a combination that is not one run is read by the filter.
 """
 
 from __future__ import annotations
@@ -35,6 +36,25 @@ def write_options(columns: list[str]) -> dict:
     }
 
 
+def _constant_key(group, positions: list[int], n: int) -> tuple | None:
+    """The key values of a row group (its ``pq`` metadata) in which every key column at
+    ``positions`` holds one value in all ``n`` rows, by the column statistics (min == max,
+    no nulls); None where the statistics do not say so (the group is then decoded)."""
+    values = []
+    for i in positions:
+        stats = group.column(i).statistics
+        if (
+            stats is None
+            or not stats.has_min_max
+            or stats.null_count != 0
+            or stats.num_values != n
+            or stats.min != stats.max
+        ):
+            return None
+        values.append(stats.min)
+    return tuple(values)
+
+
 class CombinationRows:
     """Row runs of each (model, tyre model, vehicle) of a ``simulated`` table at ``path``.
 
@@ -53,12 +73,19 @@ class CombinationRows:
         self._runs: dict[Key, list[tuple[int, int]]] = {}
         self._order: list[Key] = []
         keyed = pq.ParquetFile(self.path, read_dictionary=keys)
+        positions = [names.index(name) for name in keys]
         last: list | None = None
         for group in range(keyed.num_row_groups):
-            table = keyed.read_row_group(group, columns=keys)
-            n, offset = table.num_rows, int(self._offsets[group])
+            n, offset = file.metadata.row_group(group).num_rows, int(self._offsets[group])
             if n == 0:
                 continue
+            constant = _constant_key(file.metadata.row_group(group), positions, n)
+            if constant is not None:  # one key in the whole group: nothing to decode
+                starts, stops = [0], [n]
+                columns = [(np.zeros(1, dtype=np.int64), [value]) for value in constant]
+                last = self._extend(last, starts, stops, columns, offset)
+                continue
+            table = keyed.read_row_group(group, columns=keys)
             change = np.zeros(n, dtype=bool)
             change[0] = True
             columns = []
@@ -71,18 +98,25 @@ class CombinationRows:
                 columns.append((indices, array.dictionary.to_pylist()))
             starts = np.flatnonzero(change)
             stops = np.append(starts[1:], n)
-            for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
-                key = tuple(values[indices[start]] for indices, values in columns)
-                if not self.has_vehicle:
-                    key = (*key, None)
-                if last is not None and last[0] == key and last[2] == offset + start:
-                    last[2] = offset + stop
-                    continue
-                if last is not None:
-                    self._add(*last)
-                last = [key, offset + start, offset + stop]
+            last = self._extend(last, starts.tolist(), stops.tolist(), columns, offset)
         if last is not None:
             self._add(*last)
+
+    def _extend(self, last: list | None, starts, stops, columns, offset: int) -> list | None:
+        """Add the runs ``starts[i]:stops[i]`` of one row group (rows from ``offset``; their
+        keys from ``columns``: (dictionary indices, values) per key column), continuing the
+        open run ``last`` ([key, start, stop]) where the key goes on; the new open run."""
+        for start, stop in zip(starts, stops, strict=True):
+            key = tuple(values[indices[start]] for indices, values in columns)
+            if not self.has_vehicle:
+                key = (*key, None)
+            if last is not None and last[0] == key and last[2] == offset + start:
+                last[2] = offset + stop
+                continue
+            if last is not None:
+                self._add(*last)
+            last = [key, offset + start, offset + stop]
+        return last
 
     def _add(self, key: Key, start: int, stop: int) -> None:
         if key not in self._runs:
