@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import signal
 
 from pipeline.errors import InputError
@@ -142,3 +144,45 @@ def test_unknown_model_or_criterion_is_a_user_error(field, value):
         smooth_channel(
             z, DT_S, np.zeros(z.size, dtype=bool), np.zeros(z.size, dtype=bool), settings
         )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 400),
+    window=st.integers(2, 60),
+    nan_share=st.sampled_from([0.0, 0.1, 0.6, 1.0]),
+    seed=st.integers(0, 2**16),
+)
+def test_local_scale_at_samples_is_bit_identical_to_the_rolling_median(n, window, nan_share, seed):
+    # the spike search takes the scale only where the unscaled residual is beyond the
+    # threshold; those values must be exactly pandas' centred rolling median's
+    rng = np.random.default_rng(seed)
+    values = rng.standard_normal(n) * rng.uniform(0.1, 10.0)
+    if seed % 2:  # many equal values: ties in the medians
+        values = np.round(values)
+    values[rng.random(n) < nan_share] = np.nan
+    full = channel_module.local_scale(values, window)
+    at = np.sort(rng.choice(n, size=min(n, 37), replace=False))
+    np.testing.assert_array_equal(channel_module.local_scale(values, window, at), full[at])
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    n=st.integers(60, 600),
+    window=st.sampled_from([5, 11, 51]),
+    share=st.floats(0.0, 0.3),
+    seed=st.integers(0, 2**16),
+)
+def test_spike_clusters_are_the_runs_of_the_convolved_candidates(n, window, share, seed):
+    rng = np.random.default_rng(seed)
+    candidate = rng.random(n) < share
+    near = np.convolve(candidate, np.ones(window), mode="same") > 0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
+    expected = [
+        np.flatnonzero(candidate[a:b]) + a for a, b in zip(edges[::2], edges[1::2], strict=True)
+    ]
+    index = np.flatnonzero(candidate)
+    got = [index[m] for m in channel_module.spike_clusters(index, window)]
+    assert len(got) == len(expected)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -33,6 +33,7 @@ Steps (every number that decides something goes to the quality table, see
 from __future__ import annotations
 
 import itertools
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,6 +66,8 @@ _MAX_SPIKE_PASSES = 10
 LEVEL_FLOOR = 1e-6
 #: Window of the auxiliary residual's local spread, s.
 LOCAL_SCALE_S = 1.0
+#: Samples whose local scale is taken at once (bounded temporaries).
+_SCALE_CHUNK = 4096
 
 
 @dataclass(frozen=True)
@@ -368,6 +371,7 @@ def detect_spikes(
     window: int,
     scale_window: int,
     states: bool = True,
+    overwrite: bool = False,
 ) -> tuple[GeneralOutput, np.ndarray, np.ndarray, np.ndarray]:
     """Flag outliers by their auxiliary residual (module docstring, step 4).
 
@@ -376,9 +380,10 @@ def detect_spikes(
     divided by its own robust spread over ``scale_window`` samples when that exceeds one.
 
     Returns the smoother output with the flagged samples missing (with its state means only
-    if ``states``), their indices, sizes (N) and scores (model sd).
+    if ``states``), their indices, sizes (N) and scores (model sd). With ``overwrite``, the
+    flagged samples are set missing in ``z`` itself (no copy of a long record).
     """
-    work = z.copy()
+    work = z if overwrite else z.copy()
     prior_sd = 10.0 * (float(np.nanstd(z)) + np.sqrt(r))
     first = float(z[np.isfinite(z)][0])
     x0, p0 = stationary_prior(model, first, prior_sd)
@@ -387,27 +392,47 @@ def detect_spikes(
     for _ in range(_MAX_SPIKE_PASSES):
         out = None  # the previous pass's output (~130 bytes per sample) freed before the next
         out = kalman_general(
-            work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache, states=states
+            work,
+            model,
+            r,
+            x0,
+            p0,
+            skip=LIKELIHOOD_SKIP,
+            transient_cache=cache,
+            states=states,
+            filter_moments=states,
         )
         residual, variance = out.leave_one_out(work)
         aux = np.abs(residual) / np.sqrt(variance)
-        aux = aux / local_scale(aux, scale_window)
-        candidate = np.isfinite(aux) & (aux > threshold)
-        if not candidate.any():
+        # the local scale is at least one, so only samples beyond the threshold before the
+        # scaling can be beyond it after: the rolling median is taken at those alone
+        above = np.flatnonzero(aux > threshold)
+        scaled = aux[above] / local_scale(aux, scale_window, above)
+        keep = np.isfinite(scaled) & (scaled > threshold)
+        found, found_score = above[keep], scaled[keep]
+        found_size = residual[found]
+        del residual, variance, aux  # a long record's arrays, not kept into the next pass
+        if not found.size:
             break
-        near = np.convolve(candidate, np.ones(window), mode="same") > 0
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
-        for begin, end in zip(edges[::2], edges[1::2], strict=True):
-            scores = np.where(candidate[begin:end], aux[begin:end], -1.0)
-            k = begin + int(np.argmax(scores))
-            index.append(k)
-            size.append(float(residual[k]))
-            score.append(float(aux[k]))
-            work[k] = np.nan
+        for members in spike_clusters(found, window):
+            # the largest score of each cluster, the first of equal ones
+            j = members[int(np.argmax(found_score[members]))]
+            index.append(int(found[j]))
+            size.append(float(found_size[j]))
+            score.append(float(found_score[j]))
+            work[found[j]] = np.nan
     else:
         out = None
         out = kalman_general(
-            work, model, r, x0, p0, skip=LIKELIHOOD_SKIP, transient_cache=cache, states=states
+            work,
+            model,
+            r,
+            x0,
+            p0,
+            skip=LIKELIHOOD_SKIP,
+            transient_cache=cache,
+            states=states,
+            filter_moments=states,
         )
     order = np.argsort(index)
     return (
@@ -418,12 +443,51 @@ def detect_spikes(
     )
 
 
-def local_scale(values: np.ndarray, window: int) -> np.ndarray:
-    """``max(1, 1.4826 * rolling median |values|)`` over a centred window (NaN ignored)."""
-    import pandas as pd
+def spike_clusters(index: np.ndarray, window: int) -> list[np.ndarray]:
+    """Positions in ``index`` (sorted sample indices) grouped into one disturbance each.
 
-    spread = pd.Series(np.abs(values)).rolling(window, center=True, min_periods=1).median()
-    return np.maximum(MAD_TO_SD * spread.to_numpy(), 1.0)
+    Two candidates belong to one cluster when their windows of ``window`` samples (odd)
+    centred on them touch or overlap, i.e. they are at most ``window`` samples apart: the runs
+    of ``np.convolve(candidate, np.ones(window), "same") > 0`` over the whole record, found
+    from the candidates alone.
+    """
+    if index.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(index) > window) + 1
+    return np.split(np.arange(index.size), breaks)
+
+
+def local_scale(values: np.ndarray, window: int, at: np.ndarray | None = None) -> np.ndarray:
+    """``max(1, 1.4826 * rolling median |values|)`` over a centred window (NaN ignored).
+
+    The window of sample ``i`` is ``[i - window + 1 + (window - 1) // 2, i + (window - 1) // 2]``
+    clipped to the record (pandas' centred rolling window with ``min_periods=1``; tested to be
+    bit-identical to it). With ``at`` (sample indices), only those samples' values, shape
+    ``(at.size,)``: a median over ``window`` samples each, not a pass over the record.
+    """
+    if at is None:
+        import pandas as pd
+
+        spread = pd.Series(np.abs(values)).rolling(window, center=True, min_periods=1).median()
+        return np.maximum(MAD_TO_SD * spread.to_numpy(), 1.0)
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    at = np.asarray(at, dtype=np.intp)
+    out = np.empty(at.size)
+    if at.size == 0:
+        return out
+    after = (window - 1) // 2
+    before = window - 1 - after
+    magnitude = np.abs(np.asarray(values, dtype=float))
+    padded = np.concatenate([np.full(before, np.nan), magnitude, np.full(after, np.nan)])
+    rows = sliding_window_view(padded, window)
+    for start in range(0, at.size, _SCALE_CHUNK):
+        part = at[start : start + _SCALE_CHUNK]
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN window: NaN, as pandas
+            spread = np.nanmedian(rows[part], axis=1)
+        out[start : start + part.size] = np.maximum(MAD_TO_SD * spread, 1.0)
+    return out
 
 
 def expected_error_ratio(out: GeneralOutput, z: np.ndarray, use: np.ndarray) -> float:
@@ -509,14 +573,22 @@ def smooth_channel(
     names = CANDIDATES if settings.model == "auto" else (settings.model,)
     parts = fit_pieces(screened, ~np.asarray(standstill, dtype=bool), dt, settings.fit_max_s)
     fits = fit_candidates(screened, dt, r, parts, names, warm_start=warm_start)
+    del screened
     fits.sort(key=lambda fit: getattr(fit, settings.criterion))
     best = fits[0]
     scale_window = max(window, round(LOCAL_SCALE_S / dt))
+    # z is this function's own array: the spike search sets the spikes missing in it
     out, index, size, score = detect_spikes(
-        z, best.model, r, settings.spike_threshold, window, scale_window, states=keep_output
+        z,
+        best.model,
+        r,
+        settings.spike_threshold,
+        window,
+        scale_window,
+        states=keep_output,
+        overwrite=True,
     )
-    work = z.copy()
-    work[index] = np.nan
+    work = z
     ratio = expected_error_ratio(out, work, ~np.asarray(standstill, dtype=bool))
     passed = not (np.isfinite(ratio) and ratio < 1.0)
     if passed:

@@ -61,6 +61,8 @@ class GeneralOutput:
     predicted_load_N, predicted_load_variance_N2 : numpy.ndarray
         H x[k|k-1] and H P[k|k-1] H'.
     filtered_load_N, filtered_load_variance_N2 : numpy.ndarray
+        (These four are None when :func:`kalman_general` was told not to keep the filter's
+        moments.)
     smoothed_load_N, smoothed_load_variance_N2 : numpy.ndarray
     log_likelihood : float
         ``-1/2 sum (log(2 pi S_k) + v_k^2 / S_k)`` over the observed samples after the first
@@ -75,10 +77,10 @@ class GeneralOutput:
 
     filtered_mean: np.ndarray | None
     smoothed_mean: np.ndarray | None
-    predicted_load_N: np.ndarray
-    predicted_load_variance_N2: np.ndarray
-    filtered_load_N: np.ndarray
-    filtered_load_variance_N2: np.ndarray
+    predicted_load_N: np.ndarray | None
+    predicted_load_variance_N2: np.ndarray | None
+    filtered_load_N: np.ndarray | None
+    filtered_load_variance_N2: np.ndarray | None
     smoothed_load_N: np.ndarray
     smoothed_load_variance_N2: np.ndarray
     log_likelihood: float
@@ -364,6 +366,7 @@ def kalman_general(
     steady_covariance: np.ndarray | None = None,
     transient_cache: dict | None = None,
     states: bool = True,
+    filter_moments: bool = True,
 ) -> GeneralOutput:
     """Kalman filter and RTS smoother of one channel (module docstring).
 
@@ -393,6 +396,9 @@ def kalman_general(
     states : bool
         False: the state means (``filtered_mean``, ``smoothed_mean``, n x d) are not kept
         (None), only the load moments (a long record's states are the bulk of the output).
+    filter_moments : bool
+        False: the predicted and filtered load moments are not kept (None), only the smoothed
+        ones (``smooth`` must be True); their memory is freed before the backward pass.
 
     Returns
     -------
@@ -411,13 +417,8 @@ def kalman_general(
     hf = h @ f
 
     observed = np.isfinite(z)
-    # end of the observed run starting at k (exclusive)
-    next_missing = np.full(n + 1, n)
-    missing_index = np.flatnonzero(~observed)
-    if missing_index.size:
-        marks = np.full(n + 1, n)
-        marks[missing_index] = missing_index
-        next_missing = np.minimum.accumulate(marks[::-1])[::-1]
+    # the end of the observed run starting at k (exclusive) is the next missing sample
+    missing_index = np.append(np.flatnonzero(~observed), n)
 
     xf = np.empty((n, d))
     pred_load = np.empty(n)
@@ -438,7 +439,7 @@ def kalman_general(
     k = 0
     while k < n:
         if in_steady and observed[k]:
-            e = int(next_missing[k])
+            e = int(missing_index[np.searchsorted(missing_index, k)])
             # in blocks, so that the temporaries stay small on long records (exact: the
             # recursion carries on from the last filtered mean)
             for b0 in range(k, e, _BLOCK):
@@ -468,13 +469,17 @@ def kalman_general(
         node = child
         k += 1
 
-    del next_missing, missing_index
+    del missing_index
     used = np.flatnonzero(observed)[skip:]
     s = pred_var[used] + r
     v = z[used] - pred_load[used]
     loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
 
-    filtered_load = xf @ h
+    if not filter_moments and not smooth:
+        raise ValueError("filter_moments=False needs smooth=True")
+    filtered_load = xf @ h if filter_moments else None
+    if not filter_moments:
+        pred_load = pred_var = filt_var = None
     if smooth and n > 1:
         # without the states kept, x[k|n] overwrites x[k|k] (each step reads x[k|k] first)
         xs, smooth_var = _backward(
@@ -535,14 +540,8 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
         powers[t] = g_ss @ powers[t - 1]
     powers_t = powers.transpose(0, 2, 1)
     i_gf = identity - g_ss @ f
-    # start index of the steady run containing k
-    run_start = np.arange(n)
+    # start indices of the steady runs (the run containing k starts at the last one <= k)
     starts = np.flatnonzero(steady & ~np.concatenate([[False], steady[:-1]]))
-    if starts.size:
-        marks = np.where(steady, -1, np.arange(n))
-        marks[starts] = starts
-        run_start = np.maximum.accumulate(marks)
-        del marks
 
     xs = np.empty_like(xf) if out is None else out
     var = np.empty(n)
@@ -552,7 +551,7 @@ def _backward(z, model, xf, steady, store, transients, p_ss, pf_ss, tolerance, i
     k = n - 2
     while k >= 0:
         if steady[k]:
-            a = int(run_start[k])
+            a = int(starts[np.searchsorted(starts, k, side="right") - 1])
             for b1 in range(k + 1, a, -_BLOCK):
                 b0 = max(b1 - _BLOCK, a)
                 inputs = xf[b0:b1][::-1] @ i_gf.T
