@@ -37,6 +37,7 @@ along the road); a section with too few moving samples gets no estimate.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -454,35 +455,147 @@ def estimate_road(
     -------
     RoadEstimate
     """
+    loads = np.asarray(load_N, dtype=float)
+    if loads.ndim != 2 or loads.shape[1] != 4:
+        raise ValueError("time, distance, speed (n,) and loads (n, 4) must agree")
+    inputs = rate_limited(
+        time_s,
+        distance_m,
+        speed_mps,
+        (loads[:, j] for j in range(4)),
+        sections,
+        settings,
+        None if load_sd_N is None else (np.asarray(load_sd_N)[:, j] for j in range(4)),
+    )
+    return estimate_rate_limited(inputs, vehicle, settings, parameters, load_gain_sd)
+
+
+@dataclass(frozen=True)
+class RateLimited:
+    """A drive's loads and time base at the estimate's rate (module docstring).
+
+    Attributes
+    ----------
+    time_s, distance_m, speed_mps : ndarray, shape (m,)
+    load_N : ndarray, shape (m, 4)
+        Wheel loads FL FR RL RR, N (decimated where the drive is faster than
+        ``max_sample_rate_hz``).
+    load_sd_N : ndarray, shape (m, 4), or None
+    sections : DataFrame
+        The sections with ``start_index`` / ``end_index`` at this rate.
+    sample_interval_s : float
+    lift_off_samples, slow_samples : int
+        Counted at the loads' own rate (:class:`RoadEstimate`).
+    """
+
+    time_s: np.ndarray
+    distance_m: np.ndarray
+    speed_mps: np.ndarray
+    load_N: np.ndarray
+    load_sd_N: np.ndarray | None
+    sections: pd.DataFrame
+    sample_interval_s: float
+    lift_off_samples: int
+    slow_samples: int
+
+
+def rate_limited(
+    time_s: np.ndarray,
+    distance_m: np.ndarray,
+    speed_mps: np.ndarray,
+    load_columns: Iterable[np.ndarray],
+    sections: pd.DataFrame,
+    settings: RoadEstimateSettings,
+    load_sd_columns: Iterable[np.ndarray] | None = None,
+) -> RateLimited:
+    """The inputs of :func:`estimate_rate_limited`, one wheel's column at a time.
+
+    Parameters
+    ----------
+    time_s, distance_m, speed_mps : ndarray, shape (n,)
+        As :func:`estimate_road`.
+    load_columns : iterable of ndarray, shape (n,)
+        The four wheels' loads FL FR RL RR, N, finite; taken one at a time (e.g. read from a
+        file as they are asked for), so that a long drive's loads are never held at their own
+        rate all at once.
+    sections : DataFrame
+    settings : RoadEstimateSettings
+    load_sd_columns : iterable of ndarray, shape (n,), optional
+        The four wheels' stated sd, N, the same way.
+
+    Returns
+    -------
+    RateLimited
+        The same values as decimating the (n, 4) table at once.
+    """
     t = np.asarray(time_s, dtype=float)
     x = np.asarray(distance_m, dtype=float)
     v = np.asarray(speed_mps, dtype=float)
-    loads = np.asarray(load_N, dtype=float)
-    if loads.shape != (t.size, 4) or x.shape != t.shape or v.shape != t.shape:
+    if x.shape != t.shape or v.shape != t.shape:
         raise ValueError("time, distance, speed (n,) and loads (n, 4) must agree")
-    if not np.isfinite(loads).all():
-        raise ValueError("loads must be finite (the smoothed loads are)")
     dt = float(np.median(np.diff(t)))
-    # counted at the loads' own rate, before any decimation
-    lift_off = int((loads < 0.05 * np.abs(loads.mean(axis=0))).any(axis=1).sum())
+    step = max(int(np.ceil(1.0 / (dt * settings.max_sample_rate_hz) - 1e-9)), 1)
+
+    def at_rate(values: np.ndarray) -> np.ndarray:
+        if step == 1:
+            return values
+        # the band the loads carry lies far below the decimated Nyquist frequency (the short
+        # edge is at least 2.5 samples at the fast speed, recoverable_band): an anti-alias FIR
+        # run forwards and backwards, then every step-th sample
+        return scipy.signal.decimate(values, step, ftype="fir", zero_phase=True)
+
+    lifted = np.zeros(t.size, dtype=bool)
+    columns = []
+    for wheel, column in enumerate(load_columns):
+        load = np.asarray(column, dtype=float)
+        if load.shape != t.shape or wheel >= 4:
+            raise ValueError("time, distance, speed (n,) and loads (n, 4) must agree")
+        if not np.isfinite(load).all():
+            raise ValueError("loads must be finite (the smoothed loads are)")
+        # the sequential sum of a (n, 4) table's mean over its rows, so that the count is
+        # the one of the table (a 1-d mean sums pairwise, a few ulp apart)
+        mean = np.cumsum(load)[-1] / load.size
+        # counted at the loads' own rate, before any decimation
+        lifted |= load < 0.05 * np.abs(mean)
+        columns.append(at_rate(load))
+        del load, column
+    if len(columns) != 4:
+        raise ValueError("time, distance, speed (n,) and loads (n, 4) must agree")
+    lift_off = int(lifted.sum())
+    del lifted
     slow = sum(
         int((v[int(a) : int(b)] < settings.min_speed_mps).sum())
         for a, b in zip(sections["start_index"], sections["end_index"], strict=True)
     )
-    step = max(int(np.ceil(1.0 / (dt * settings.max_sample_rate_hz) - 1e-9)), 1)
+    loads = np.column_stack(columns)
+    del columns
+    load_sd = None
+    if load_sd_columns is not None:
+        load_sd = np.column_stack(
+            [np.asarray(column, dtype=float)[::step].copy() for column in load_sd_columns]
+        )
     if step > 1:
-        # the band the loads carry lies far below the decimated Nyquist frequency (the short
-        # edge is at least 2.5 samples at the fast speed, recoverable_band): an anti-alias FIR
-        # run forwards and backwards, then every step-th sample
-        loads = scipy.signal.decimate(loads, step, ftype="fir", axis=0, zero_phase=True)
-        t, x, v = t[::step], x[::step], v[::step]
-        if load_sd_N is not None:
-            load_sd_N = np.asarray(load_sd_N)[::step]
+        t, x, v = t[::step].copy(), x[::step].copy(), v[::step].copy()
         sections = sections.assign(
             start_index=-(-sections["start_index"].astype(np.int64) // step),
             end_index=-(-sections["end_index"].astype(np.int64) // step),
         )
         dt *= step
+    return RateLimited(t, x, v, loads, load_sd, sections, dt, lift_off, slow)
+
+
+def estimate_rate_limited(
+    inputs: RateLimited,
+    vehicle: VehicleParameters,
+    settings: RoadEstimateSettings,
+    parameters: ParameterCovariance | None = None,
+    load_gain_sd: float = 0.0,
+) -> RoadEstimate:
+    """:func:`estimate_road` on inputs already at the estimate's rate (:func:`rate_limited`)."""
+    t, x, v = inputs.time_s, inputs.distance_m, inputs.speed_mps
+    loads, load_sd_N = inputs.load_N, inputs.load_sd_N
+    sections, dt = inputs.sections, inputs.sample_interval_s
+    lift_off, slow = inputs.lift_off_samples, inputs.slow_samples
     wheelbase = vehicle.wheelbase_m
     contacts = [
         float(

@@ -41,6 +41,7 @@ like with like (measured loads with loads simulated through a model) so that the
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass
@@ -237,6 +238,13 @@ def _running_integral(x: FloatArray, y: FloatArray, at: FloatArray) -> FloatArra
 
 
 def _band_pass(resolution_m: float, shortest_m: float, longest_m: float) -> FloatArray:
+    # designed once per band (the windowed map asks for the same filter in every window); a
+    # copy each time, since scipy's sosfilt wants a writable array
+    return _design_band_pass(resolution_m, shortest_m, longest_m).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _design_band_pass(resolution_m: float, shortest_m: float, longest_m: float) -> FloatArray:
     sampling = 1.0 / resolution_m
     if math.isinf(longest_m):
         return signal.butter(_FILTER_ORDER, 1.0 / shortest_m, "lowpass", fs=sampling, output="sos")

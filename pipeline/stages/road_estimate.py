@@ -21,6 +21,8 @@ only fair comparison: the estimate holds no waves outside the band.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pandas as pd
 
@@ -38,7 +40,8 @@ from pipeline.road.roughness import (
     roughness_by_section,
 )
 from pipeline.road_estimate.estimate import (
-    estimate_road,
+    estimate_rate_limited,
+    rate_limited,
     section_roughness,
 )
 from pipeline.road_estimate.reference import reference_height, reference_iri, reference_profile
@@ -65,21 +68,29 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     signals = read_table(
         paths.table("signals", drive_id), columns=[schema.TIME, schema.DISTANCE, schema.SPEED]
     )
-    smoothed = read_table(paths.table("smoothed", drive_id))
+    n_samples = len(signals)
+    smoothed = paths.table("smoothed", drive_id)
     sections = read_table(paths.table("sections", drive_id))
-    loads = np.column_stack([smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS])
-    estimate = estimate_road(
+
+    def columns(name) -> Iterator[np.ndarray]:
+        # one wheel's column at a time: a long drive's loads are decimated as they are read
+        for wheel in schema.WHEELS:
+            yield read_table(smoothed, [name(wheel)])[name(wheel)].to_numpy()
+
+    inputs = rate_limited(
         signals[schema.TIME].to_numpy(),
         signals[schema.DISTANCE].to_numpy(),
         signals[schema.SPEED].to_numpy(),
-        loads,
+        columns(schema.load),
         sections,
-        vehicle,
         settings,
-        np.column_stack([smoothed[schema.load_sd(w)].to_numpy() for w in schema.WHEELS]),
-        covariance,
-        config.identification.load_gain_sd,
+        columns(schema.load_sd),
     )
+    del signals
+    estimate = estimate_rate_limited(
+        inputs, vehicle, settings, covariance, config.identification.load_gain_sd
+    )
+    del inputs
     by_section, by_interval = section_roughness(
         estimate, sections, settings.interval_m, settings.iri_systematic_floor_relative_sd
     )
@@ -150,7 +161,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
             schema.SPEED,
             "dropped" if estimate.slow_samples else "passed",
             estimate.slow_samples,
-            len(signals),
+            n_samples,
             detail=f"below {settings.min_speed_mps:g} m/s in the sections: not placed on the road",
         ),
         QualityRow(
@@ -159,7 +170,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
             "loads",
             "flagged" if estimate.lift_off_samples else "passed",
             estimate.lift_off_samples,
-            len(signals),
+            n_samples,
             detail="a wheel load below 5 % of its mean: the linear model does not hold there",
         ),
     ]
