@@ -83,6 +83,27 @@ def test_streamed_file_at_the_default_row_group_size(tmp_path):
     assert _sha(tmp_path / "streamed.parquet") == _sha(tmp_path / "memory.parquet")
 
 
+@pytest.mark.parametrize("n", [0, 1, 999, 1000, 3501])
+def test_arrays_streamed_are_write_table_of_their_frame(tmp_path, small_row_groups, n):
+    # the smooth stage writes its columns without a frame: the same bytes, NaN as null
+    rng = np.random.default_rng(n)
+    arrays = {
+        "time_s": np.arange(n) / 1000.0,
+        "distance_m": np.cumsum(rng.random(n)),
+        "FL_load_N": rng.normal(3000.0, 300.0, n),
+    }
+    arrays["FL_load_N"][rng.random(n) < 0.01] = np.nan
+    write_table(tmp_path / "whole.parquet", pd.DataFrame(arrays))
+    with TableWriter(tmp_path / "frame.parquet") as writer:
+        writer.write(pd.DataFrame(arrays))
+    with TableWriter(tmp_path / "arrays.parquet") as writer:
+        writer.write_arrays(arrays)
+    assert writer.n_rows == n
+    assert _sha(tmp_path / "arrays.parquet") == _sha(tmp_path / "frame.parquet")
+    if n:  # (an empty stream has no row group, write_table writes an empty one)
+        assert _sha(tmp_path / "arrays.parquet") == _sha(tmp_path / "whole.parquet")
+
+
 def test_failed_stream_leaves_the_target_untouched(tmp_path, parts):
     target = tmp_path / "t.parquet"
     write_table(target, parts[0])

@@ -7,11 +7,12 @@ holds one part in memory, not the whole table.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -96,6 +97,31 @@ class TableWriter:
             if self._pending_rows == ROW_GROUP_ROWS:
                 self._flush()
         release_arrow_memory()
+
+    def write_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Append rows given as one 1-d array per column, all of one length.
+
+        The same bytes as ``write(pd.DataFrame(arrays))``, without the frame or an Arrow copy
+        of it: each row group's slice of a numeric array is wrapped, not copied (NaN written
+        as null, as from a frame).
+        """
+        names = list(arrays)
+        n = len(arrays[names[0]]) if names else 0
+        if self._writer is None:
+            empty = pd.DataFrame({c: np.asarray(arrays[c])[:0] for c in names}, columns=names)
+            self._writer = pq.ParquetWriter(
+                self._tmp, to_arrow(empty, self._metadata).schema, **_WRITE_OPTIONS
+            )
+        schema = self._writer.schema
+        start = 0
+        while start < n:
+            take = min(ROW_GROUP_ROWS - self._pending_rows, n - start)
+            part = [pa.array(arrays[c][start : start + take], from_pandas=True) for c in names]
+            self._pending.append(pa.Table.from_arrays(part, schema=schema))
+            self._pending_rows += take
+            start += take
+            if self._pending_rows == ROW_GROUP_ROWS:
+                self._flush()
 
     def _flush(self) -> None:
         if self._pending_rows:

@@ -9,11 +9,9 @@ Arrow copy).
 
 from __future__ import annotations
 
-import pandas as pd
-
 from pipeline import schema
 from pipeline.config import PipelineConfig
-from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, field_units, read_table, write_table
+from pipeline.io.parquet import TableWriter, field_units, read_table, write_table
 from pipeline.paths import Paths
 from pipeline.quality import quality_frame
 from pipeline.smoothing.drive import STAGE, smooth_columns
@@ -33,10 +31,8 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         config.smoothing,
     )
     del speed
-    n = len(smoothed[schema.TIME])
     # the bytes write_table writes for the whole frame (TableWriter), a row group at a time
+    # from the arrays themselves
     with TableWriter(paths.table("smoothed", drive_id)) as writer:
-        for start in range(0, max(n, 1), ROW_GROUP_ROWS):
-            part = {c: smoothed[c][start : start + ROW_GROUP_ROWS] for c in columns}
-            writer.write(pd.DataFrame(part, columns=columns))
+        writer.write_arrays({c: smoothed[c] for c in columns})
     write_table(paths.quality(STAGE, drive_id), quality_frame(rows))
