@@ -699,6 +699,7 @@ def estimate_rate_limited(
             transfer, gd * unit_psd, r * dt, n, 1.0 / dt, rng, settings.posterior_samples
         )
         samples = road[:, :, None] + errors.transpose(1, 2, 0)  # (nb, 4, draws)
+        del errors
         # place on the grid: the block's moving samples, extended grid for the band-pass
         xm = xb[moving]
         keep = np.concatenate([[True], np.diff(xm) > 0])
@@ -710,6 +711,7 @@ def estimate_rate_limited(
         mine_local = mine[lo_g:hi_g]
         # one spline through the estimate and its draws; the rear wheel was at x - wheelbase
         values = np.concatenate([road[:, :, None], samples], axis=2)[moving][keep]
+        del samples
         index = np.arange(xm.size, dtype=float)
         at_front = np.full((g.size, *values.shape[1:]), np.nan)
         at_rear = np.full_like(at_front, np.nan)
@@ -748,6 +750,9 @@ def estimate_rate_limited(
             beyond = 0.75 * float(np.mean(axles_d**2)) if axles_d.size else 0.0
             band_sd[track][out_idx] = float(np.sqrt(np.mean(in_band**2) + beyond))
             axle[track][:, out_idx] = limited[-2:, mine_local[span]]
+        # a long drive's block arrays (draws on the samples and on the grid) are not kept
+        # while the next section computes its own
+        del values, at_front, at_rear, rows, finite, filled, limited, in_band, xs, road
         section_of[mine] = int(row.section_id)
         fits.append(
             SectionFit(

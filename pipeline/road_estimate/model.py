@@ -458,9 +458,12 @@ def posterior_error_draws(
         values, vectors = np.linalg.eigh(se)
         factor = vectors * np.sqrt(np.clip(values, 0.0, None))[:, None, :]
     nf = g.shape[0]
-    white = (
-        rng.standard_normal((count, nf, N_WHEELS)) + 1j * rng.standard_normal((count, nf, N_WHEELS))
-    ) / np.sqrt(2.0)
+    # the real then the imaginary parts drawn, as ``(a + 1j * b) / sqrt(2)`` (the same values)
+    # without its complex temporaries
+    white = np.empty((count, nf, N_WHEELS), dtype=complex)
+    white.real = rng.standard_normal((count, nf, N_WHEELS))
+    white.imag = rng.standard_normal((count, nf, N_WHEELS))
+    white /= np.sqrt(2.0)
     white[:, 0] = white[:, 0].real * np.sqrt(2.0)
     if n % 2 == 0:
         white[:, -1] = white[:, -1].real * np.sqrt(2.0)

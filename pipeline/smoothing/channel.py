@@ -497,9 +497,22 @@ def expected_error_ratio(out: GeneralOutput, z: np.ndarray, use: np.ndarray) -> 
     ok = use & np.isfinite(residual)
     if not ok.any():
         return float("nan")
-    claimed = variance[ok] - r  # the model's error variance of its interpolation
-    weight = r / (r + claimed)  # the smoother's weight on the interpolation
-    error = weight**2 * (residual[ok] ** 2 - r) + (1.0 - weight) ** 2 * r
+    # weight^2 (e^2 - R) + (1 - weight)^2 R, in place (the same operations as written out,
+    # a few temporaries of a long record instead of a dozen)
+    claimed = variance[ok]
+    del variance
+    claimed -= r  # the model's error variance of its interpolation
+    weight = np.add(r, claimed, out=claimed)
+    np.divide(r, weight, out=weight)  # the smoother's weight on the interpolation
+    error = residual[ok]
+    del residual
+    np.square(error, out=error)
+    error -= r
+    error *= np.square(weight)
+    np.subtract(1.0, weight, out=weight)
+    np.square(weight, out=weight)
+    weight *= r
+    error += weight
     return float(np.mean(error) / r)
 
 

@@ -95,9 +95,14 @@ class GeneralOutput:
         """
         r = self.measurement_variance_N2
         z = np.asarray(load_N, dtype=float)
-        d = np.maximum(r - self.smoothed_load_variance_N2, 1e-300)
+        # u * r / d and r * r / d computed in place (the same operations, fewer temporaries)
+        d = r - self.smoothed_load_variance_N2
+        np.maximum(d, 1e-300, out=d)
         u = z - self.smoothed_load_N
-        return u * r / d, r * r / d
+        u *= r
+        u /= d
+        np.divide(r * r, d, out=d)
+        return u, d
 
     def auxiliary_residual(self, load_N: np.ndarray) -> np.ndarray:
         """Standardised smoothed residual ``u_k / sqrt(D_k)`` (N(0, 1) under the model)."""
@@ -470,10 +475,23 @@ def kalman_general(
         k += 1
 
     del missing_index
-    used = np.flatnonzero(observed)[skip:]
-    s = pred_var[used] + r
-    v = z[used] - pred_load[used]
-    loglik = float(-0.5 * np.sum(np.log(2.0 * np.pi * s) + v * v / s))
+    # the observed samples after the first ``skip``; the terms built in place (the same
+    # operations, so the same sum, with two temporaries of a long record instead of eight)
+    used = observed.copy()
+    used[np.flatnonzero(observed)[:skip]] = False
+    n_used = int(np.count_nonzero(used))
+    s = pred_var[used]
+    s += r
+    v = z[used]
+    v -= pred_load[used]
+    v *= v
+    v /= s
+    s *= 2.0 * np.pi
+    np.log(s, out=s)
+    s += v
+    del v
+    loglik = float(-0.5 * np.sum(s))
+    del s, used
 
     if not filter_moments and not smooth:
         raise ValueError("filter_moments=False needs smooth=True")
@@ -510,7 +528,7 @@ def kalman_general(
         smoothed_load_N=smoothed_load,
         smoothed_load_variance_N2=smooth_var,
         log_likelihood=loglik,
-        n_likelihood=int(used.size),
+        n_likelihood=n_used,
         measurement_variance_N2=r,
         n_transient=len(store),
     )
