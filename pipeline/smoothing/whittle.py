@@ -23,6 +23,7 @@ filter/smoother runs once.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ from pipeline.smoothing.resonant import ResonantParameters, oscillator
 
 #: Fraction of each stretch in the cosine tapers of its Tukey window.
 TAPER = 0.2
+#: Oscillator spectra kept per periodogram set (a gradient's base point and its moves).
+_SPECTRA_KEPT = 12
 
 
 @dataclass(frozen=True)
@@ -50,10 +53,30 @@ class Periodograms:
     value: np.ndarray
     cos1: np.ndarray = field(init=False, repr=False)
     cos2: np.ndarray = field(init=False, repr=False)
+    #: The last few oscillator spectra at these frequencies, by (frequency, damping, sd, dt):
+    #: a numerical gradient moves one parameter at a time, so one of the two resonances'
+    #: spectra (and the level's both) is the one already computed, bit for bit.
+    spectra: OrderedDict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cos1", np.cos(self.omega))
         object.__setattr__(self, "cos2", np.cos(2.0 * self.omega))
+        object.__setattr__(self, "spectra", OrderedDict())
+
+    def oscillator(self, frequency_Hz: float, damping: float, sd_N: float, dt: float):
+        """:func:`oscillator_spectrum` of :func:`pipeline.smoothing.resonant.oscillator` at
+        these frequencies, remembered for the next :data:`_SPECTRA_KEPT` distinct calls."""
+        key = (frequency_Hz, damping, sd_N, dt)
+        found = self.spectra.get(key)
+        if found is None:
+            f, q = oscillator(frequency_Hz, damping, sd_N, dt)
+            found = _oscillator_spectrum(f, q, self.cos1, self.cos2)
+            self.spectra[key] = found
+            if len(self.spectra) > _SPECTRA_KEPT:
+                self.spectra.popitem(last=False)
+        else:
+            self.spectra.move_to_end(key)
+        return found
 
 
 def periodograms(pieces: list[np.ndarray]) -> Periodograms:
@@ -122,14 +145,17 @@ def difference_spectrum(
     )
 
 
-def _difference_spectrum(p, dt, r, cos1, cos2):
+def _difference_spectrum(p, dt, r, cos1, cos2, data: Periodograms | None = None):
     total = float(r)
     for f_hz, zeta, sd in (
         (p.body_frequency_Hz, p.body_damping_ratio, p.body_sd_N),
         (p.hop_frequency_Hz, p.hop_damping_ratio, p.hop_sd_N),
     ):
-        f, q = oscillator(f_hz, zeta, sd, dt)
-        total = total + _oscillator_spectrum(f, q, cos1, cos2)
+        if data is None:
+            f, q = oscillator(f_hz, zeta, sd, dt)
+            total = total + _oscillator_spectrum(f, q, cos1, cos2)
+        else:
+            total = total + data.oscillator(f_hz, zeta, sd, dt)
     return p.level_noise_N2_per_s * dt + 2.0 * (1.0 - cos1) * total
 
 
@@ -137,7 +163,7 @@ def whittle_objective(
     parameters: ResonantParameters, sample_interval_s: float, r: float, data: Periodograms
 ) -> float:
     """Mean over the frequencies of ``log S + I / S`` (to be minimised)."""
-    s = _difference_spectrum(parameters, sample_interval_s, r, data.cos1, data.cos2)
+    s = _difference_spectrum(parameters, sample_interval_s, r, data.cos1, data.cos2, data)
     if not np.all(np.isfinite(s)) or np.any(s <= 0.0):
         return np.inf
     return float(np.mean(np.log(s) + data.value / s))
