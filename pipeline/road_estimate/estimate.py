@@ -710,24 +710,25 @@ def estimate_rate_limited(
         mine = (grid >= row.start_m) & (grid < row.end_m)
         mine_local = mine[lo_g:hi_g]
         # one spline through the estimate and its draws; the rear wheel was at x - wheelbase
-        values = np.concatenate([road[:, :, None], samples], axis=2)[moving][keep]
+        values = np.concatenate([road[:, :, None], samples], axis=2)
+        values = values[np.flatnonzero(moving)[keep]]
         del samples
         index = np.arange(xm.size, dtype=float)
-        at_front = np.full((g.size, *values.shape[1:]), np.nan)
-        at_rear = np.full_like(at_front, np.nan)
-        at_front[:, :2] = _spline_at(
-            values[:, :2], np.interp(g, xm, index, left=np.nan, right=np.nan)
-        )
-        at_rear[:, 2:] = _spline_at(
+        # the front wheels (0, 1) at the grid, the rear wheels (2, 3) a wheelbase behind
+        at_front = _spline_at(values[:, :2], np.interp(g, xm, index, left=np.nan, right=np.nan))
+        at_rear = _spline_at(
             values[:, 2:], np.interp(g + wheelbase, xm, index, left=np.nan, right=np.nan)
         )
+        del values
         for track, (front, rear) in TRACK_WHEELS.items():
-            both, var = _fuse(at_front[:, front], at_rear[:, rear], road_var[front], road_var[rear])
+            both, var = _fuse(
+                at_front[:, front], at_rear[:, rear - 2], road_var[front], road_var[rear]
+            )
             ok = np.isfinite(both).all(axis=1)
             first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]))
             span = slice(first, last)
             # the fused estimate, its draws, and the front and rear wheel's own estimates
-            rows = np.concatenate([both, at_front[:, front, :1], at_rear[:, rear, :1]], axis=1)[
+            rows = np.concatenate([both, at_front[:, front, :1], at_rear[:, rear - 2, :1]], axis=1)[
                 span
             ]
             finite = np.isfinite(rows)
@@ -750,9 +751,11 @@ def estimate_rate_limited(
             beyond = 0.75 * float(np.mean(axles_d**2)) if axles_d.size else 0.0
             band_sd[track][out_idx] = float(np.sqrt(np.mean(in_band**2) + beyond))
             axle[track][:, out_idx] = limited[-2:, mine_local[span]]
+            # one track's grid arrays (its draws) are not kept while the other computes its own
+            del both, rows, finite, filled, limited, in_band
         # a long drive's block arrays (draws on the samples and on the grid) are not kept
         # while the next section computes its own
-        del values, at_front, at_rear, rows, finite, filled, limited, in_band, xs, road
+        del at_front, at_rear, xs, road
         section_of[mine] = int(row.section_id)
         fits.append(
             SectionFit(
