@@ -471,6 +471,7 @@ def posterior_error_draws(
     spectrum = factor[None, :, :, 0] * white[:, :, None, 0]
     for j in range(1, N_WHEELS):
         spectrum += factor[None, :, :, j] * white[:, :, None, j]
+    del white  # a long section's (count, nf, 4) complex array, not kept through the transform
     spectrum *= np.sqrt(n_fft * sample_rate_hz)
     return scipy.fft.irfft(spectrum, n=n_fft, axis=1)[:, :n]
 
