@@ -26,7 +26,11 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import functools
+import hashlib
+import json
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,7 +61,9 @@ class Stage:
     section (``"ingest"``) or one key (``"comparison.sn_slope"``), also the keys a section it
     reads carries from another (:data:`pipeline.config.SHARED_KEYS`); ``"drives"`` for every
     stage that loops over the drives. ``per_drive``: its work is one task per drive
-    (``run_drive``), skipped for a drive whose manifest is unchanged.
+    (``run_drive``), skipped for a drive whose manifest is unchanged. ``finish``: the module
+    has ``finish(config, paths)``, run after the drives (declared here so that a stage whose
+    drives are all unchanged does not import its module to find out).
     """
 
     name: str
@@ -65,6 +71,7 @@ class Stage:
     outs: tuple[Out, ...]
     params: tuple[str, ...]
     per_drive: bool = True
+    finish: bool = False
 
     @property
     def module(self) -> str:
@@ -233,6 +240,7 @@ STAGES: tuple[Stage, ...] = (
         ),
         outs=(Out("reports/drives"), Out("reports/calibration")),
         params=("drives", "comparison", "report"),
+        finish=True,
     ),
     Stage(
         "fleet",
@@ -343,13 +351,71 @@ def _imported(tree: ast.AST) -> list[str]:
     return found
 
 
+#: The imports found in each module's source, by the SHA-256 of its bytes: parsing every
+#: module of a stage's closure with ``ast`` took 0.1-0.6 s in each stage process, hashing them
+#: takes milliseconds. Python's own ``__pycache__`` folder holds it (ignored by git, not a dep).
+IMPORTS_CACHE = PACKAGE_ROOT / "__pycache__" / "registry-imports.json"
+
+
+@functools.lru_cache(maxsize=1)
+def _cache_version() -> str:
+    """The hash of this module's source: the cache is rebuilt when the walk's rules change."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+class _ImportsCache:
+    """Source hash -> the ``pipeline`` imports :func:`_imported` finds in it, on disk."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.entries: dict[str, list[str]] = {}
+        self.changed = False
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if data.get("version") == _cache_version():
+                self.entries = {str(k): list(v) for k, v in data["imports"].items()}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            pass  # no cache or an unreadable one: parse again
+
+    def imports(self, source: bytes) -> list[str]:
+        key = hashlib.sha256(source).hexdigest()
+        found = self.entries.get(key)
+        if found is None:
+            found = _imported(ast.parse(source.decode("utf-8")))
+            self.entries[key] = found
+            self.changed = True
+        return found
+
+    def save(self) -> None:
+        """Write the cache atomically; a folder that cannot be written is no error."""
+        if not self.changed:
+            return
+        text = json.dumps({"version": _cache_version(), "imports": self.entries}, sort_keys=True)
+        temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        try:
+            self.path.parent.mkdir(exist_ok=True)
+            temporary.write_text(text, encoding="utf-8")
+            os.replace(temporary, self.path)
+            self.changed = False
+        except OSError:
+            with contextlib.suppress(OSError):
+                temporary.unlink()
+
+
+@functools.lru_cache(maxsize=1)
+def _imports_cache() -> _ImportsCache:
+    return _ImportsCache(IMPORTS_CACHE)
+
+
 @functools.lru_cache(maxsize=128)
 def module_files(module: str) -> tuple[Path, ...]:
     """Files of ``module`` and of every ``pipeline`` module it imports, transitively, sorted.
 
     The packages' ``__init__`` files on the way are included (they run on import); the
-    modules of :data:`NOT_CODE` are not.
+    modules of :data:`NOT_CODE` are not. Each file's imports are read from its source by
+    ``ast``, or from :data:`IMPORTS_CACHE` when a file with the same bytes was read before.
     """
+    cache = _imports_cache()
     seen: set[Path] = set()
     todo = [module]
     while todo:
@@ -363,7 +429,8 @@ def module_files(module: str) -> tuple[Path, ...]:
             if path is None or path in seen:
                 continue
             seen.add(path)
-            todo += _imported(ast.parse(path.read_text(encoding="utf-8")))
+            todo += cache.imports(path.read_bytes())
+    cache.save()
     return tuple(sorted(seen))
 
 

@@ -322,3 +322,78 @@ def test_every_params_key_makes_exactly_the_stages_reading_it_stale(tmp_path):
             mismatches.append((entry, sorted(found), sorted(expected)))
     assert mismatches == []
     assert len(keys) >= 40  # every key of params.yaml was tried
+
+
+def _closure_by_ast(module: str) -> set[Path]:
+    """The code closure of ``module`` walked with a fresh ``ast`` parse of every file (the
+    reference of the cached walk)."""
+    seen: set[Path] = set()
+    todo = [module]
+    while todo:
+        parts = todo.pop().split(".")
+        for i in range(1, len(parts) + 1):
+            prefix = ".".join(parts[:i])
+            if prefix.startswith(registry.NOT_CODE):
+                break
+            path = registry._module_file(prefix)
+            if path is None or path in seen:
+                continue
+            seen.add(path)
+            todo += registry._imported(ast.parse(path.read_text(encoding="utf-8")))
+    return seen
+
+
+def test_the_cached_code_closure_is_the_parsed_one(tmp_path, monkeypatch):
+    """Every stage's code from a cold cache (parsed), from the warm cache on disk (a new
+    process's view) and by a plain ast walk is the same set of files."""
+    monkeypatch.setattr(registry, "IMPORTS_CACHE", tmp_path / "imports.json")
+    for warm in (False, True):
+        registry._imports_cache.cache_clear()
+        registry.module_files.cache_clear()
+        if warm:
+            assert (tmp_path / "imports.json").is_file()
+        for name in STAGE_ORDER:
+            files = set(registry.code_files(name))
+            assert files == _closure_by_ast(registry.stage(name).module), (name, warm)
+    registry._imports_cache.cache_clear()
+    registry.module_files.cache_clear()
+
+
+def test_the_imports_cache_is_keyed_by_the_source_and_the_walk(tmp_path):
+    path = tmp_path / "imports.json"
+    first = b"import numpy\nfrom pipeline.io import parquet\n"
+    cache = registry._ImportsCache(path)
+    assert cache.imports(first) == ["pipeline.io", "pipeline.io.parquet"]
+    cache.save()
+    # a changed file is parsed again (a new import is not missed), the old entry kept
+    changed = first + b"def f():\n    import pipeline.road.iri\n"
+    again = registry._ImportsCache(path)
+    assert not again.changed
+    assert "pipeline.road.iri" in again.imports(changed)
+    assert again.changed
+    # an entry is what the source holds: a poisoned cache for other bytes is not consulted
+    data = json.loads(path.read_text())
+    data["imports"] = {k: ["pipeline.bogus"] for k in data["imports"]}
+    path.write_text(json.dumps(data))
+    assert registry._ImportsCache(path).imports(changed) == again.imports(changed)
+    # another version of the walk's code (registry.py) or an unreadable file: no entries
+    data["version"] = "other"
+    path.write_text(json.dumps(data))
+    assert registry._ImportsCache(path).entries == {}
+    path.write_text("{not json")
+    assert registry._ImportsCache(path).entries == {}
+    # a folder that cannot be written is no error
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    cache = registry._ImportsCache(blocked / "imports.json")
+    cache.imports(first)
+    cache.save()
+    assert not (tmp_path / "file" / "imports.json").exists()
+
+
+def test_a_stage_declares_finish_exactly_when_its_module_has_one():
+    import importlib
+
+    for entry in registry.STAGES:
+        module = importlib.import_module(entry.module)
+        assert entry.finish == hasattr(module, "finish"), entry.name

@@ -488,12 +488,13 @@ def run_stage(
         process).
     """
     entry = registry.stage(name)
-    module = importlib.import_module(entry.module)
     drives = tuple(drive_ids or config.drives)
     if name == "calibrate":
         # calibrations are per gauge, not per drive: every gauge is fitted
-        module.run(paths, config.calibration)
+        importlib.import_module(entry.module).run(paths, config.calibration)
     elif entry.per_drive:
+        # the stage's module (and its heavy imports) is imported by the first drive that is
+        # not fresh (run_drive_task), not before the manifests are checked
         tasks = [DriveTask(d, (name,), incremental=config.fleet.incremental) for d in drives]
         outcomes = run_tasks(
             config, paths, tasks, workers=config.fleet.workers, retries=config.fleet.retries
@@ -501,7 +502,7 @@ def run_stage(
         if drive_ids is None:
             incremental.prune_stale(paths, name, drives)
         raise_failures(outcomes)
-        if hasattr(module, "finish"):
-            module.finish(config, paths)
+        if entry.finish:
+            importlib.import_module(entry.module).finish(config, paths)
     else:
-        module.run(config, paths, drives)
+        importlib.import_module(entry.module).run(config, paths, drives)
