@@ -418,3 +418,55 @@ def test_png_bytes_are_the_pixels_of_savefig(facecolor):
     assert figure.dpi == 100  # the figure's own dpi is restored
     assert figures.png_bytes(_figure(facecolor)) == ours
     assert b"Software" not in ours and b"tEXt" not in ours
+
+
+def test_load_spectra_of_a_mask_are_those_of_the_masked_frames_and_of_all_cycles():
+    """The streaming load spectra (one record at a time, a mask instead of copied frames,
+    only the drawn exceedance points kept) give the tables and curves of the plain
+    computation: every cycle counted, sorted and accumulated at once."""
+    from pipeline.analysis.rainflow import rainflow
+    from pipeline.report import figures
+
+    rng = np.random.default_rng(7)
+    n = 6000
+    smoothed = pd.DataFrame({f"{w}_load_N": 4000 + np.cumsum(rng.normal(0, 30, n)) for w in WHEELS})
+    simulated = pd.DataFrame({f"{w}_load_N": 4000 + rng.normal(0, 300, n) for w in WHEELS})
+    smoothed.iloc[100:140, 0] = np.nan
+    mask = np.ones(n, dtype=bool)
+    mask[2000:2600] = False
+
+    def run(*args):
+        added = {}
+        add_load_spectra(Page("t"), lambda name, f, alt, d=None: added.update({name: d}), *args)
+        return added
+
+    lean = run(smoothed, simulated, "x", mask)
+    plain = run(smoothed[mask], simulated[mask], "x")
+    for name in plain:
+        pd.testing.assert_frame_equal(lean[name], plain[name])
+    # the drawn exceedance curve: every cycle's range, largest first, cumulated
+    values = simulated["RR_load_N"].to_numpy()[mask]
+    cycles = rainflow(values)
+    exceed, ranges = figures.exceedance_curve(cycles)
+    order = np.argsort(cycles.range)[::-1]
+    full = np.cumsum(cycles.count[order])
+    assert ranges[0] == cycles.range.max() and exceed[-1] == full[-1] == cycles.count.sum()
+    assert np.all(np.diff(ranges) <= 0) and np.all(np.diff(exceed) > 0)
+
+
+def test_binned_loads_of_a_mask_are_those_of_the_masked_frame():
+    from pipeline.report import figures
+
+    rng = np.random.default_rng(3)
+    n = 5000
+    distance = np.cumsum(rng.uniform(0.0, 0.5, n))
+    smoothed = pd.DataFrame({f"{w}_load_N": rng.normal(4000, 300, n) for w in WHEELS})
+    mask = rng.uniform(size=n) > 0.3
+    masked = smoothed.where(pd.Series(mask), axis=0)
+    lean = figures.binned_loads(distance, smoothed, mask=mask)
+    pd.testing.assert_frame_equal(lean, figures.binned_loads(distance, masked))
+    # a bin's mean and quantiles are those of its own samples
+    first = (distance - distance[0]) < 100.0
+    values = smoothed["FL_load_N"].to_numpy()[first & mask]
+    assert lean["FL_mean_N"].iloc[0] == pytest.approx(values.mean(), rel=1e-12)
+    assert lean["FL_p99_N"].iloc[0] == pytest.approx(np.quantile(values, 0.99), rel=1e-12)

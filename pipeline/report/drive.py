@@ -398,22 +398,53 @@ def add_statistics(page: Page, comparison: pd.DataFrame, model: str, tyre_model:
 
 
 def add_load_spectra(
-    page: Page, add, smoothed: pd.DataFrame, simulated: pd.DataFrame, label: str
+    page: Page,
+    add,
+    smoothed: pd.DataFrame,
+    simulated: pd.DataFrame,
+    label: str,
+    mask: np.ndarray | None = None,
 ) -> None:
     """Rainflow range spectra, level crossings and range-mean histograms of the included
-    samples (``smoothed`` and ``simulated`` already restricted to them)."""
-    cycles = {}
-    crossings = {}
-    values = {}
+    samples (``smoothed`` and ``simulated`` restricted to them, or the samples where ``mask``
+    is true).
+
+    One wheel's record is held at a time, and of its cycles only the drawn exceedance curve
+    (the FL wheel's cycles are kept for the range-mean histograms): a long drive's eight
+    records and their cycles do not fit in memory at once.
+    """
+    keys = []
     for wheel in schema.WHEELS:
-        values[(wheel, "measured")] = smoothed[schema.load(wheel)].to_numpy()
+        keys.append((wheel, "measured"))
         if len(simulated):
-            values[(wheel, "simulated")] = simulated[schema.load(wheel)].to_numpy()
-    finite = np.concatenate([v[np.isfinite(v)] for v in values.values()])
-    levels = np.linspace(finite.min(), finite.max(), 80) if finite.size else np.zeros(1)
-    for key, series in values.items():
-        cycles[key] = rainflow(series[np.isfinite(series)])
-        crossings[key] = level_crossings(series, levels)
+            keys.append((wheel, "simulated"))
+
+    def series(key: tuple[str, str]) -> np.ndarray:
+        frame = smoothed if key[1] == "measured" else simulated
+        values = frame[schema.load(key[0])].to_numpy()
+        return values if mask is None else values[mask]
+
+    low, high = np.inf, -np.inf
+    for key in keys:
+        values = series(key)
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            low, high = min(low, finite.min()), max(high, finite.max())
+    levels = np.linspace(low, high, 80) if np.isfinite(low) else np.zeros(1)
+    curves = {}
+    crossings = {}
+    kept = {}
+    largest_ranges = []
+    for key in keys:
+        values = series(key)
+        found = rainflow(values[np.isfinite(values)])
+        crossings[key] = level_crossings(values, levels)
+        curves[key] = figures.exceedance_curve(found)
+        if found.range.size:
+            largest_ranges.append(found.range.max())
+        if key[0] == "FL":
+            kept[key] = found
+        del values, found
     page.paragraph(
         "Rainflow counting by ASTM E1049-85 of the included sections (measured: smoothed "
         f"loads; dashed: {label}). Damage per section uses Miner's rule with the S-N curve of "
@@ -428,21 +459,21 @@ def add_load_spectra(
                 "upward_crossings": crossings[key],
             }
         )
-        for key in cycles
+        for key in curves
     ]
     add(
         "load_spectra.png",
-        figures.load_spectrum_figure(cycles, crossings, levels),
+        figures.load_spectrum_figure(curves, crossings, levels),
         "Rainflow range spectra and level crossings per wheel, measured and simulated",
         pd.concat(spectrum_rows, ignore_index=True),
     )
-    largest = max((c.range.max() for c in cycles.values() if c.range.size), default=1.0)
+    largest = max(largest_ranges, default=1.0)
     range_edges = np.linspace(0.0, largest * 1.0001, 31)
     mean_edges = np.linspace(levels[0], levels[-1] + 1e-9, 31)
     histograms = {
-        source: range_mean_histogram(cycles[("FL", source)], range_edges, mean_edges)
+        source: range_mean_histogram(kept[("FL", source)], range_edges, mean_edges)
         for source in ("measured", "simulated")
-        if ("FL", source) in cycles
+        if ("FL", source) in kept
     }
     grid = [
         {
@@ -632,15 +663,15 @@ def build_drive_report(
     intervals = included_intervals(preferred_rows(tables.roughness_intervals), sections)
     if len(distance) == len(tables.smoothed):
         # loads of excluded sections are left out (NaN), their speed is shown
-        only_in = tables.smoothed[[schema.load(w) for w in schema.WHEELS]].where(
-            pd.Series(sample_in, index=tables.smoothed.index), axis=0
-        )
+        binned = figures.binned_loads(distance, tables.smoothed, mask=sample_in)
         add(
             "overview.png",
-            figures.overview_figure(distance, speed, only_in, tables.sections, intervals, excluded),
+            figures.overview_figure(
+                distance, speed, tables.smoothed, tables.sections, intervals, excluded, binned
+            ),
             "Whole drive along the distance: wheel loads, speed and sections, roughness "
             "(excluded sections hatched)",
-            figures.binned_loads(distance, only_in),
+            binned,
         )
     add(
         "speed_sections.png",
@@ -860,9 +891,9 @@ def build_drive_report(
     # durability -------------------------------------------------------------------------
     page.heading("Durability")
     page.table(to_display_units(chosen_in[[c for c in DAMAGE_COLUMNS if c in chosen_in]]))
-    measured_in = tables.smoothed[sample_in]
-    simulated_in = reference[sample_in] if matched else reference.head(0)
-    add_load_spectra(page, add, measured_in, simulated_in, label)
+    add_load_spectra(
+        page, add, tables.smoothed, reference if matched else reference.head(0), label, sample_in
+    )
 
     # calibration ------------------------------------------------------------------------
     page.heading("Calibration")

@@ -142,22 +142,29 @@ def envelope_frame(x: np.ndarray, series: dict[str, np.ndarray], x_name: str) ->
 
 
 def binned_loads(
-    distance_m: np.ndarray, smoothed: pd.DataFrame, bin_m: float = 100.0
+    distance_m: np.ndarray,
+    smoothed: pd.DataFrame,
+    bin_m: float = 100.0,
+    mask: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """Per ``bin_m`` of distance: each wheel's mean load and its 1 % and 99 % quantiles, N
-    (the overview's load panel and the table behind it)."""
+    (the overview's load panel and the table behind it); with ``mask``, only the samples where
+    it is true (the others count as missing). One wheel's column is grouped at a time."""
     x = np.asarray(distance_m, dtype=float)
     key = np.floor((x - x[0]) / bin_m).astype(np.int64) if x.size else np.zeros(0, np.int64)
-    frame = pd.DataFrame(
-        {schema.load(w): smoothed[schema.load(w)].to_numpy() for w in schema.WHEELS}
-    )
-    groups = frame.groupby(key)
-    out = pd.DataFrame({"distance_m": x[0] + (groups.size().index.to_numpy() + 0.5) * bin_m})
+    out = None
     for wheel in schema.WHEELS:
-        column = groups[schema.load(wheel)]
-        out[f"{wheel}_mean_N"] = column.mean().to_numpy()
-        out[f"{wheel}_p01_N"] = column.quantile(0.01).to_numpy()
-        out[f"{wheel}_p99_N"] = column.quantile(0.99).to_numpy()
+        values = smoothed[schema.load(wheel)].to_numpy()
+        if mask is not None:
+            values = np.where(mask, values, np.nan)
+        groups = pd.Series(values).groupby(key)
+        if out is None:
+            out = pd.DataFrame(
+                {"distance_m": x[0] + (groups.size().index.to_numpy() + 0.5) * bin_m}
+            )
+        out[f"{wheel}_mean_N"] = groups.mean().to_numpy()
+        out[f"{wheel}_p01_N"] = groups.quantile(0.01).to_numpy()
+        out[f"{wheel}_p99_N"] = groups.quantile(0.99).to_numpy()
     return out
 
 
@@ -168,14 +175,17 @@ def overview_figure(
     sections: pd.DataFrame,
     intervals: pd.DataFrame,
     excluded: set[int],
+    binned: pd.DataFrame | None = None,
 ) -> Figure:
     """The whole drive along the distance: wheel loads, speed with the sections and their
-    classes, and roughness per interval, excluded sections hatched."""
+    classes, and roughness per interval, excluded sections hatched (``binned``: the
+    :func:`binned_loads` of ``smoothed`` when the caller has them)."""
     figure, axes = new_figure(10, 6.2, rows=3)
     x_km = np.asarray(distance_m) * 1e-3
     for ax in axes:
         _shade_sections(ax, sections, "distance", excluded)
-    binned = binned_loads(distance_m, smoothed)
+    if binned is None:
+        binned = binned_loads(distance_m, smoothed)
     centre_km = binned["distance_m"].to_numpy() * 1e-3
     for wheel in schema.WHEELS:
         colour = WHEEL_COLOURS[wheel]
@@ -543,27 +553,35 @@ def spectra_figure(spectra: dict, title: str) -> Figure:
     return figure
 
 
-def load_spectrum_figure(cycles: dict, crossings: dict, levels_N: np.ndarray) -> Figure:
+def exceedance_curve(cycles) -> tuple[np.ndarray, np.ndarray]:
+    """The drawn points of a rainflow range exceedance curve: cumulative cycles and range (N),
+    largest range first; of tens of thousands of cycles about 600 log-spaced points.
+
+    ``cycles`` is a :class:`pipeline.analysis.rainflow.RainflowCycles`.
+    """
+    order = np.argsort(cycles.range)[::-1]
+    exceed = np.cumsum(cycles.count[order])
+    if order.size > 1200:
+        keep = np.unique(np.geomspace(1, order.size, 600).astype(int) - 1)
+        order, exceed = order[keep], exceed[keep]
+    return exceed, cycles.range[order]
+
+
+def load_spectrum_figure(curves: dict, crossings: dict, levels_N: np.ndarray) -> Figure:
     """Rainflow range exceedance and level crossings per wheel, measured vs simulated.
 
-    ``cycles`` maps (wheel, source) -> :class:`pipeline.analysis.rainflow.RainflowCycles`;
+    ``curves`` maps (wheel, source) -> :func:`exceedance_curve` of its cycles;
     ``crossings`` maps (wheel, source) -> upward crossings of ``levels_N``.
     """
     figure = Figure(figsize=(10, 4.5))
     FigureCanvasAgg(figure)
     left, right = figure.subplots(1, 2)
     fixed_margins(figure)
-    for (wheel, source), c in cycles.items():
-        order = np.argsort(c.range)[::-1]
-        exceed = np.cumsum(c.count[order])
-        # tens of thousands of cycles: draw about 600 log-spaced points of each curve
-        if order.size > 1200:
-            keep = np.unique(np.geomspace(1, order.size, 600).astype(int) - 1)
-            order, exceed = order[keep], exceed[keep]
+    for (wheel, source), (exceed, range_N) in curves.items():
         style = "-" if source == "measured" else "--"
         left.semilogx(
             exceed,
-            c.range[order] * 1e-3,
+            range_N * 1e-3,
             ls=style,
             lw=1.0,
             color=WHEEL_COLOURS[wheel],
