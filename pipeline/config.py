@@ -195,9 +195,10 @@ class FleetSettings:
     """How drives are fanned out (``fleet`` command and every per-drive DVC stage).
 
     ``workers``: drives worked on at once, each in its own process (1: one after the other in
-    the stage's own process). ``incremental``: skip a drive's stage when the hashes of its
-    inputs, code and params are those of its manifest. ``retries``: reruns of a drive whose
-    worker died. None of these change any result.
+    the stage's own process; 0: one per usable core). A DVC stage starts no more workers than
+    it has drives with work to do, and none when at most one has. ``incremental``: skip a
+    drive's stage when the hashes of its inputs, code and params are those of its manifest.
+    ``retries``: reruns of a drive whose worker died. None of these change any result.
     """
 
     workers: int = 1

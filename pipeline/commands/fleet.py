@@ -41,7 +41,7 @@ def add_parser(subparsers) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="worker processes (default: fleet.workers)",
+        help="worker processes, 0: one per core (default: fleet.workers)",
     )
     parser.add_argument(
         "--scheduler",

@@ -32,6 +32,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import multiprocessing
+import os
 import resource
 import sys
 import time
@@ -273,19 +274,23 @@ def run_tasks(
     scheduler: str | None = None,
     retries: int = 1,
     store: Store | None = None,
+    preload: Sequence[str] | None = None,
 ) -> list[DriveOutcome]:
     """Run every task; return their outcomes in the order of ``tasks``.
 
     With ``store``, workers read the drives' inputs from it and write their outputs to it
     (:mod:`pipeline.fleet.remote`); ``paths`` is then this process's repository only.
+    ``workers`` 0: one per usable core (:func:`usable_cores`). ``preload``: the modules the
+    local workers' forkserver imports (default :func:`stage_modules`, every stage's).
 
     Raises
     ------
     InputError
-        When ``workers`` is not a positive integer.
+        When ``workers`` is not an integer >= 0.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError("fleet", "workers", "an integer >= 1", repr(workers))
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise InputError("fleet", "workers", "an integer >= 0 (0: one per core)", repr(workers))
+    workers = workers or usable_cores()
     if store is not None and not store.params and paths.params.is_file():
         store = replace(store, params=paths.params.read_bytes())
     if store is not None and not store.git_commit:
@@ -299,7 +304,15 @@ def run_tasks(
     if workers == 1 or len(tasks) <= 1:
         local = None if store else paths
         return [work(config, local, store, t, in_worker=False) for t in tasks]
-    return _run_local(config, paths, tasks, min(workers, len(tasks)), retries, store)
+    return _run_local(config, paths, tasks, min(workers, len(tasks)), retries, store, preload)
+
+
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity where the system tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return max(1, os.cpu_count() or 1)
 
 
 # local processes --------------------------------------------------------------------------
@@ -325,9 +338,10 @@ def stage_modules() -> list[str]:
     return ["pipeline.fleet.executor", *stages, *LAZY_IMPORTS]
 
 
-def _context():
+def _context(preload: Sequence[str] | None = None):
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(stage_modules())
+    # only before the forkserver starts (once per process) does the preload list count
+    context.set_forkserver_preload(list(stage_modules() if preload is None else preload))
     return context
 
 
@@ -352,8 +366,9 @@ def _run_local(
     workers: int,
     retries: int,
     store: Store | None = None,
+    preload: Sequence[str] | None = None,
 ) -> list[DriveOutcome]:
-    context = _context()
+    context = _context(preload)
     outcomes: dict[int, DriveOutcome] = {}
     pending = deque((i, tasks[i], 1) for i in longest_first(paths, tasks, store))
     local = None if store else paths
@@ -470,6 +485,32 @@ def raise_failures(outcomes: Sequence[DriveOutcome]) -> None:
 
 
 # one stage over drives -------------------------------------------------------------------
+def _stage_workers(
+    name: str, config: PipelineConfig, paths: Paths, tasks: Sequence[DriveTask]
+) -> int:
+    """Worker processes for one stage's drives: ``fleet.workers`` (0: one per core), but no
+    more than the drives with work to do (1, in this process, when at most one has: no
+    worker process is started to find a drive unchanged)."""
+    workers = config.fleet.workers
+    if isinstance(workers, int) and not isinstance(workers, bool) and workers >= 0:
+        workers = workers or usable_cores()
+    else:
+        return workers  # run_tasks refuses it
+    if workers <= 1 or len(tasks) <= 1:
+        return 1
+    stale = 0
+    for task in tasks:
+        if not task.incremental:
+            stale += 1
+            continue
+        try:
+            expected = incremental.expected_record(config, paths, name, task.drive_id)
+            stale += not incremental.is_fresh(paths, name, task.drive_id, expected)
+        except Exception:  # a broken drive fails in its task, with its own error
+            stale += 1
+    return max(1, min(workers, stale))
+
+
 def run_stage(
     name: str, config: PipelineConfig, paths: Paths, drive_ids: Sequence[str] | None = None
 ) -> None:
@@ -497,7 +538,12 @@ def run_stage(
         # not fresh (run_drive_task), not before the manifests are checked
         tasks = [DriveTask(d, (name,), incremental=config.fleet.incremental) for d in drives]
         outcomes = run_tasks(
-            config, paths, tasks, workers=config.fleet.workers, retries=config.fleet.retries
+            config,
+            paths,
+            tasks,
+            workers=_stage_workers(name, config, paths, tasks),
+            retries=config.fleet.retries,
+            preload=["pipeline.fleet.executor", entry.module, *LAZY_IMPORTS],
         )
         if drive_ids is None:
             incremental.prune_stale(paths, name, drives)
