@@ -470,3 +470,33 @@ def test_binned_loads_of_a_mask_are_those_of_the_masked_frame():
     values = smoothed["FL_load_N"].to_numpy()[first & mask]
     assert lean["FL_mean_N"].iloc[0] == pytest.approx(values.mean(), rel=1e-12)
     assert lean["FL_p99_N"].iloc[0] == pytest.approx(np.quantile(values, 0.99), rel=1e-12)
+
+
+def test_an_estimate_file_gives_the_rows_of_a_section_as_the_table_does(tmp_path):
+    from pipeline.io.parquet import write_table
+    from pipeline.report.road import EstimateFile, section_rows, stretch
+
+    rng = np.random.default_rng(5)
+    n = 4000
+    table = pd.DataFrame(
+        {
+            "distance_m": np.arange(n) * 0.1,
+            "section_id": np.repeat([0, 1, 2, 3], n // 4),
+            "left_height_m": rng.normal(0, 1e-3, n),
+            "right_height_m": rng.normal(0, 1e-3, n),
+        }
+    )
+    write_table(tmp_path / "e.parquet", table)
+    lazy = EstimateFile(tmp_path / "e.parquet")
+    assert not lazy.empty
+    for section in (0, 2, 7):
+        expected = table[table["section_id"] == section].reset_index(drop=True)
+        got = section_rows(lazy, section).reset_index(drop=True)
+        pd.testing.assert_frame_equal(got, expected, check_dtype=False)
+        pd.testing.assert_frame_equal(
+            stretch(lazy, section, 20.0).reset_index(drop=True),
+            stretch(table, section, 20.0).reset_index(drop=True),
+            check_dtype=False,
+        )
+    write_table(tmp_path / "none.parquet", table.head(0))
+    assert EstimateFile(tmp_path / "none.parquet").empty

@@ -13,6 +13,7 @@ table of results; the excluded ones are listed with their reason.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -72,8 +73,9 @@ class DriveTables:
     links: dict[str, str] = field(default_factory=dict)
     #: the identify stage's JSON (processed/identification/<drive>.json), if any
     identification: dict | None = None
-    #: the road estimated from the wheel loads (processed/road_estimate)
-    road_estimate: pd.DataFrame = field(default_factory=pd.DataFrame)
+    #: the road estimated from the wheel loads (processed/road_estimate): the table, or a
+    #: :class:`pipeline.report.road.EstimateFile` that reads the shown section only
+    road_estimate: Any = field(default_factory=pd.DataFrame)
 
 
 def calibration_table(calibrations: dict[str, CalibrationFit]) -> pd.DataFrame:

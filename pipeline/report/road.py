@@ -11,6 +11,9 @@ every figure and table says it is an estimate. The figures are built in
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import scipy.signal
@@ -55,9 +58,37 @@ NO_ROAD_TEXT = (
 )
 
 
-def stretch(estimate: pd.DataFrame, section_id: int, length_m: float = STRETCH_M) -> pd.DataFrame:
+@dataclass(frozen=True)
+class EstimateFile:
+    """A drive's ``processed/road_estimate`` table, read one section at a time when asked (the
+    page shows one section of it; a long drive's whole table is large)."""
+
+    path: Path
+
+    @property
+    def empty(self) -> bool:
+        import pyarrow.parquet as pq
+
+        return pq.ParquetFile(self.path).metadata.num_rows == 0
+
+    def section(self, section_id: int) -> pd.DataFrame:
+        from pipeline.io.parquet import read_table
+
+        return read_table(self.path, filters=[(schema.SECTION_ID, "=", int(section_id))])
+
+
+def section_rows(estimate: pd.DataFrame | EstimateFile, section_id: int) -> pd.DataFrame:
+    """The rows of one section of the estimate (a frame, or an :class:`EstimateFile`)."""
+    if isinstance(estimate, EstimateFile):
+        return estimate.section(section_id)
+    return estimate[estimate[schema.SECTION_ID] == section_id]
+
+
+def stretch(
+    estimate: pd.DataFrame | EstimateFile, section_id: int, length_m: float = STRETCH_M
+) -> pd.DataFrame:
     """``length_m`` of the estimate in the middle of a section (its finite points)."""
-    rows = estimate[estimate[schema.SECTION_ID] == section_id]
+    rows = section_rows(estimate, section_id)
     if rows.empty:
         return rows
     x = rows[schema.DISTANCE].to_numpy()
@@ -140,13 +171,14 @@ def iri_table(roughness: pd.DataFrame, keep: set[int]) -> pd.DataFrame:
 def add_road_estimate(
     page: Page,
     add,
-    estimate: pd.DataFrame,
+    estimate: pd.DataFrame | EstimateFile,
     roughness: pd.DataFrame,
     keep: set[int],
     detail_section: int | None,
 ) -> None:
     """The subsection "Road estimated from the wheel loads" (``add`` as in
-    :func:`pipeline.report.drive.build_drive_report`)."""
+    :func:`pipeline.report.drive.build_drive_report`); ``estimate`` is the road_estimate
+    table, or an :class:`EstimateFile` of it."""
     page.raw('<h3 id="road-estimate">Road estimated from the wheel loads</h3>')
     table = iri_table(roughness, keep)
     if estimate.empty or table.empty:
@@ -173,7 +205,8 @@ def add_road_estimate(
     )
     if detail_section is None or detail_section not in set(table[schema.SECTION_ID]):
         detail_section = int(table[schema.SECTION_ID].iloc[0])
-    rows = stretch(estimate, detail_section)
+    shown = section_rows(estimate, detail_section)
+    rows = stretch(shown, detail_section)
     if len(rows):
         add(
             "road_estimate_profile.png",
@@ -182,7 +215,7 @@ def add_road_estimate(
             f"{detail_section}" + (", and the drive's profile in the same band" * has_reference),
             rows,
         )
-    psds = profile_psds(estimate[estimate[schema.SECTION_ID] == detail_section])
+    psds = profile_psds(shown)
     if len(psds):
         band = table[table[schema.SECTION_ID] == detail_section].iloc[0]
         add(

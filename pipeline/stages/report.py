@@ -22,6 +22,7 @@ from pipeline.paths import QUALITY_STAGES, Paths
 from pipeline.report import provenance
 from pipeline.report.calibration import write_calibration_page
 from pipeline.report.drive import DriveTables, build_drive_report
+from pipeline.report.road import EstimateFile
 
 #: Links of a drive page to the other pages (relative to reports/drives/<drive>/).
 DRIVE_LINKS = {
@@ -66,6 +67,24 @@ def read_drive_tables(
         weight = float(read_vehicle(paths, meta.vehicle_id).total_weight_N)
     except Exception:  # the loads stage already checked the file; no weight, no warning
         weight = float("nan")
+    # the simulated rows first: the filtered read's working memory does not come on top of
+    # the other tables (a long drive)
+    simulated = read_simulated(paths, drive_id, reference)
+    frames = {
+        name: read_table(paths.table(name, drive_id), columns.get(name))
+        for name in (
+            "signals",
+            "profile",
+            "loads",
+            "smoothed",
+            "sections",
+            "alignment",
+            "roughness",
+            "roughness_intervals",
+            "comparison",
+        )
+    }
+    share_time_column(frames["signals"], frames["loads"], frames["smoothed"])
     return DriveTables(
         vehicle_weight_N=weight,
         links=dict(DRIVE_LINKS),
@@ -73,26 +92,25 @@ def read_drive_tables(
         vehicle_id=meta.vehicle_id,
         date=meta.date.isoformat(),
         road_name=meta.road_name,
-        **{
-            name: read_table(paths.table(name, drive_id), columns.get(name))
-            for name in (
-                "signals",
-                "profile",
-                "loads",
-                "smoothed",
-                "sections",
-                "alignment",
-                "roughness",
-                "roughness_intervals",
-                "comparison",
-            )
-        },
-        simulated=read_simulated(paths, drive_id, reference),
-        road_estimate=read_table(paths.table("road_estimate", drive_id)),
+        **frames,
+        simulated=simulated,
+        road_estimate=EstimateFile(paths.table("road_estimate", drive_id)),
         quality=quality,
         calibrations=calibrations,
         identification=read_identification(paths, drive_id),
     )
+
+
+def share_time_column(source: pd.DataFrame, *others: pd.DataFrame) -> None:
+    """Point the time column of each of ``others`` at ``source``'s where the two are equal
+    (the signals, loads and smoothed tables share one time base: held once, not three times)."""
+    if schema.TIME not in source:
+        return
+    time = source[schema.TIME]
+    values = time.to_numpy()
+    for frame in others:
+        if schema.TIME in frame and np.array_equal(frame[schema.TIME].to_numpy(), values):
+            frame[schema.TIME] = time
 
 
 def read_identification(paths: Paths, drive_id: str) -> dict | None:
