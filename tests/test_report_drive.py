@@ -500,3 +500,25 @@ def test_an_estimate_file_gives_the_rows_of_a_section_as_the_table_does(tmp_path
         )
     write_table(tmp_path / "none.parquet", table.head(0))
     assert EstimateFile(tmp_path / "none.parquet").empty
+
+
+def test_cycles_and_crossings_of_the_turning_points_are_those_of_the_record():
+    """The page counts a record's turning points once and passes them on: rainflow and level
+    crossings of the turning points equal those of the record (plateaus, gaps, monotone
+    runs and a short record included)."""
+    from pipeline.analysis.rainflow import level_crossings, rainflow, turning_points
+
+    rng = np.random.default_rng(11)
+    record = np.round(np.cumsum(rng.normal(0, 1, 5000)), 1)  # rounding makes plateaus
+    record[100:110] = np.nan
+    record[2000:2300] = np.linspace(0, 50, 300)
+    levels = np.linspace(np.nanmin(record), np.nanmax(record), 40)
+    for values in (record, record[:2], np.array([1.0, 1.0, 2.0])):
+        finite = values[np.isfinite(values)]
+        points = turning_points(finite)
+        a, b = rainflow(finite), rainflow(points)
+        for name in ("range", "mean", "count"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_array_equal(
+            level_crossings(values, levels), level_crossings(points, levels)
+        )

@@ -20,7 +20,12 @@ import pandas as pd
 
 from pipeline import schema
 from pipeline.analysis.compare import chosen_vehicle, included_mask, load_spectra, vehicle_mask
-from pipeline.analysis.rainflow import level_crossings, rainflow, range_mean_histogram
+from pipeline.analysis.rainflow import (
+    level_crossings,
+    rainflow,
+    range_mean_histogram,
+    turning_points,
+)
 from pipeline.analysis.statistics import drive_regressions, peak_speed_trend, speed_class_tests
 from pipeline.calibration.fit import CalibrationFit
 from pipeline.config import ReportSettings
@@ -439,14 +444,18 @@ def add_load_spectra(
     largest_ranges = []
     for key in keys:
         values = series(key)
-        found = rainflow(values[np.isfinite(values)])
-        crossings[key] = level_crossings(values, levels)
+        values = values[np.isfinite(values)]
+        # the cycles and crossings of a record are those of its turning points (taken once)
+        points = turning_points(values)
+        del values
+        found = rainflow(points)
+        crossings[key] = level_crossings(points, levels)
         curves[key] = figures.exceedance_curve(found)
         if found.range.size:
             largest_ranges.append(found.range.max())
         if key[0] == "FL":
             kept[key] = found
-        del values, found
+        del points, found
     page.paragraph(
         "Rainflow counting by ASTM E1049-85 of the included sections (measured: smoothed "
         f"loads; dashed: {label}). Damage per section uses Miner's rule with the S-N curve of "

@@ -21,6 +21,7 @@ from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import QUALITY_STAGES, Paths
 from pipeline.report import provenance
 from pipeline.report.calibration import write_calibration_page
+from pipeline.report.columns import ColumnFile
 from pipeline.report.drive import DriveTables, build_drive_report
 from pipeline.report.road import EstimateFile
 
@@ -73,10 +74,7 @@ def read_drive_tables(
     frames = {
         name: read_table(paths.table(name, drive_id), columns.get(name))
         for name in (
-            "signals",
             "profile",
-            "loads",
-            "smoothed",
             "sections",
             "alignment",
             "roughness",
@@ -84,7 +82,19 @@ def read_drive_tables(
             "comparison",
         )
     }
-    share_time_column(frames["signals"], frames["loads"], frames["smoothed"])
+    # the columns the page needs whole stay in memory, the rest (the voltages, calibrated
+    # loads and smoothed sd, each shown as an envelope or a window) is read when drawn
+    held = {
+        "signals": [schema.TIME, schema.DISTANCE, schema.SPEED],
+        "loads": [],
+        "smoothed": [schema.TIME, *loads],
+    }
+    for name, keep in held.items():
+        path = paths.table(name, drive_id)
+        offered = pq.read_schema(path).names
+        wanted = [c for c in columns.get(name, offered) if c in offered]
+        frames[name] = ColumnFile.open(path, [c for c in keep if c in offered], wanted)
+    share_time_column(frames["signals"].held, frames["smoothed"].held)
     return DriveTables(
         vehicle_weight_N=weight,
         links=dict(DRIVE_LINKS),
