@@ -493,6 +493,7 @@ stages:
       - pipeline/io/yaml.py
       - pipeline/paths.py
       - pipeline/report/calibration.py
+      - pipeline/report/columns.py
       - pipeline/report/decimate.py
       - pipeline/report/drive.py
       - pipeline/report/figures.py
