@@ -418,3 +418,107 @@ def test_png_bytes_are_the_pixels_of_savefig(facecolor):
     assert figure.dpi == 100  # the figure's own dpi is restored
     assert figures.png_bytes(_figure(facecolor)) == ours
     assert b"Software" not in ours and b"tEXt" not in ours
+
+
+def test_load_spectra_of_a_mask_are_those_of_the_masked_frames_and_of_all_cycles():
+    """The streaming load spectra (one record at a time, a mask instead of copied frames,
+    only the drawn exceedance points kept) give the tables and curves of the plain
+    computation: every cycle counted, sorted and accumulated at once."""
+    from pipeline.analysis.rainflow import rainflow
+    from pipeline.report import figures
+
+    rng = np.random.default_rng(7)
+    n = 6000
+    smoothed = pd.DataFrame({f"{w}_load_N": 4000 + np.cumsum(rng.normal(0, 30, n)) for w in WHEELS})
+    simulated = pd.DataFrame({f"{w}_load_N": 4000 + rng.normal(0, 300, n) for w in WHEELS})
+    smoothed.iloc[100:140, 0] = np.nan
+    mask = np.ones(n, dtype=bool)
+    mask[2000:2600] = False
+
+    def run(*args):
+        added = {}
+        add_load_spectra(Page("t"), lambda name, f, alt, d=None: added.update({name: d}), *args)
+        return added
+
+    lean = run(smoothed, simulated, "x", mask)
+    plain = run(smoothed[mask], simulated[mask], "x")
+    for name in plain:
+        pd.testing.assert_frame_equal(lean[name], plain[name])
+    # the drawn exceedance curve: every cycle's range, largest first, cumulated
+    values = simulated["RR_load_N"].to_numpy()[mask]
+    cycles = rainflow(values)
+    exceed, ranges = figures.exceedance_curve(cycles)
+    order = np.argsort(cycles.range)[::-1]
+    full = np.cumsum(cycles.count[order])
+    assert ranges[0] == cycles.range.max() and exceed[-1] == full[-1] == cycles.count.sum()
+    assert np.all(np.diff(ranges) <= 0) and np.all(np.diff(exceed) > 0)
+
+
+def test_binned_loads_of_a_mask_are_those_of_the_masked_frame():
+    from pipeline.report import figures
+
+    rng = np.random.default_rng(3)
+    n = 5000
+    distance = np.cumsum(rng.uniform(0.0, 0.5, n))
+    smoothed = pd.DataFrame({f"{w}_load_N": rng.normal(4000, 300, n) for w in WHEELS})
+    mask = rng.uniform(size=n) > 0.3
+    masked = smoothed.where(pd.Series(mask), axis=0)
+    lean = figures.binned_loads(distance, smoothed, mask=mask)
+    pd.testing.assert_frame_equal(lean, figures.binned_loads(distance, masked))
+    # a bin's mean and quantiles are those of its own samples
+    first = (distance - distance[0]) < 100.0
+    values = smoothed["FL_load_N"].to_numpy()[first & mask]
+    assert lean["FL_mean_N"].iloc[0] == pytest.approx(values.mean(), rel=1e-12)
+    assert lean["FL_p99_N"].iloc[0] == pytest.approx(np.quantile(values, 0.99), rel=1e-12)
+
+
+def test_an_estimate_file_gives_the_rows_of_a_section_as_the_table_does(tmp_path):
+    from pipeline.io.parquet import write_table
+    from pipeline.report.road import EstimateFile, section_rows, stretch
+
+    rng = np.random.default_rng(5)
+    n = 4000
+    table = pd.DataFrame(
+        {
+            "distance_m": np.arange(n) * 0.1,
+            "section_id": np.repeat([0, 1, 2, 3], n // 4),
+            "left_height_m": rng.normal(0, 1e-3, n),
+            "right_height_m": rng.normal(0, 1e-3, n),
+        }
+    )
+    write_table(tmp_path / "e.parquet", table)
+    lazy = EstimateFile(tmp_path / "e.parquet")
+    assert not lazy.empty
+    for section in (0, 2, 7):
+        expected = table[table["section_id"] == section].reset_index(drop=True)
+        got = section_rows(lazy, section).reset_index(drop=True)
+        pd.testing.assert_frame_equal(got, expected, check_dtype=False)
+        pd.testing.assert_frame_equal(
+            stretch(lazy, section, 20.0).reset_index(drop=True),
+            stretch(table, section, 20.0).reset_index(drop=True),
+            check_dtype=False,
+        )
+    write_table(tmp_path / "none.parquet", table.head(0))
+    assert EstimateFile(tmp_path / "none.parquet").empty
+
+
+def test_cycles_and_crossings_of_the_turning_points_are_those_of_the_record():
+    """The page counts a record's turning points once and passes them on: rainflow and level
+    crossings of the turning points equal those of the record (plateaus, gaps, monotone
+    runs and a short record included)."""
+    from pipeline.analysis.rainflow import level_crossings, rainflow, turning_points
+
+    rng = np.random.default_rng(11)
+    record = np.round(np.cumsum(rng.normal(0, 1, 5000)), 1)  # rounding makes plateaus
+    record[100:110] = np.nan
+    record[2000:2300] = np.linspace(0, 50, 300)
+    levels = np.linspace(np.nanmin(record), np.nanmax(record), 40)
+    for values in (record, record[:2], np.array([1.0, 1.0, 2.0])):
+        finite = values[np.isfinite(values)]
+        points = turning_points(finite)
+        a, b = rainflow(finite), rainflow(points)
+        for name in ("range", "mean", "count"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_array_equal(
+            level_crossings(values, levels), level_crossings(points, levels)
+        )

@@ -21,7 +21,9 @@ from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import QUALITY_STAGES, Paths
 from pipeline.report import provenance
 from pipeline.report.calibration import write_calibration_page
+from pipeline.report.columns import ColumnFile
 from pipeline.report.drive import DriveTables, build_drive_report
+from pipeline.report.road import EstimateFile
 
 #: Links of a drive page to the other pages (relative to reports/drives/<drive>/).
 DRIVE_LINKS = {
@@ -66,6 +68,33 @@ def read_drive_tables(
         weight = float(read_vehicle(paths, meta.vehicle_id).total_weight_N)
     except Exception:  # the loads stage already checked the file; no weight, no warning
         weight = float("nan")
+    # the simulated rows first: the filtered read's working memory does not come on top of
+    # the other tables (a long drive)
+    simulated = read_simulated(paths, drive_id, reference)
+    frames = {
+        name: read_table(paths.table(name, drive_id), columns.get(name))
+        for name in (
+            "profile",
+            "sections",
+            "alignment",
+            "roughness",
+            "roughness_intervals",
+            "comparison",
+        )
+    }
+    # the columns the page needs whole stay in memory, the rest (the voltages, calibrated
+    # loads and smoothed sd, each shown as an envelope or a window) is read when drawn
+    held = {
+        "signals": [schema.TIME, schema.DISTANCE, schema.SPEED],
+        "loads": [],
+        "smoothed": [schema.TIME, *loads],
+    }
+    for name, keep in held.items():
+        path = paths.table(name, drive_id)
+        offered = pq.read_schema(path).names
+        wanted = [c for c in columns.get(name, offered) if c in offered]
+        frames[name] = ColumnFile.open(path, [c for c in keep if c in offered], wanted)
+    share_time_column(frames["signals"].held, frames["smoothed"].held)
     return DriveTables(
         vehicle_weight_N=weight,
         links=dict(DRIVE_LINKS),
@@ -73,26 +102,25 @@ def read_drive_tables(
         vehicle_id=meta.vehicle_id,
         date=meta.date.isoformat(),
         road_name=meta.road_name,
-        **{
-            name: read_table(paths.table(name, drive_id), columns.get(name))
-            for name in (
-                "signals",
-                "profile",
-                "loads",
-                "smoothed",
-                "sections",
-                "alignment",
-                "roughness",
-                "roughness_intervals",
-                "comparison",
-            )
-        },
-        simulated=read_simulated(paths, drive_id, reference),
-        road_estimate=read_table(paths.table("road_estimate", drive_id)),
+        **frames,
+        simulated=simulated,
+        road_estimate=EstimateFile(paths.table("road_estimate", drive_id)),
         quality=quality,
         calibrations=calibrations,
         identification=read_identification(paths, drive_id),
     )
+
+
+def share_time_column(source: pd.DataFrame, *others: pd.DataFrame) -> None:
+    """Point the time column of each of ``others`` at ``source``'s where the two are equal
+    (the signals, loads and smoothed tables share one time base: held once, not three times)."""
+    if schema.TIME not in source:
+        return
+    time = source[schema.TIME]
+    values = time.to_numpy()
+    for frame in others:
+        if schema.TIME in frame and np.array_equal(frame[schema.TIME].to_numpy(), values):
+            frame[schema.TIME] = time
 
 
 def read_identification(paths: Paths, drive_id: str) -> dict | None:
