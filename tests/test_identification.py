@@ -25,7 +25,7 @@ from pipeline.identification.model import (
 )
 from pipeline.identification.output import to_json, to_vehicle_mapping
 from pipeline.identification.settings import IdentificationSettings
-from pipeline.identification.static import flat_road_loads, static_loads
+from pipeline.identification.static import static_loads, warp_free_loads
 from pipeline.identification.timedomain import SectionRecord, band_pass, fit_time
 from pipeline.io.vehicle import read_vehicle_file
 from pipeline.vehicle.full_car import full_car_model
@@ -189,7 +189,7 @@ def test_standstill_warp_is_removed():
     loads[last] += gain @ heights[1]
     static = static_loads(time, speed, loads)
     assert np.abs(static.wheel_load_N / flat - 1).max() > 0.003  # warped: off by > 0.3 %
-    corrected = flat_road_loads(static, gain, np.array([heights[0], heights[1]]))
+    corrected = warp_free_loads(static, NOMINAL)  # the road under the car is not needed
     assert np.abs(corrected.wheel_load_N / flat - 1).max() < 1e-3
     # a road plane (heave, pitch, roll) moves no load
     x = np.array([1.0, 1.0, -1.0, -1.0]) * np.array(
@@ -199,65 +199,6 @@ def test_standstill_warp_is_removed():
     y[2:] = [NOMINAL.rear.half_track_m, -NOMINAL.rear.half_track_m]
     plane = 0.02 + 0.01 * y + 0.005 * x  # heave, roll and pitch of the road plane
     assert np.abs(gain @ plane).max() < 1e-6 * np.abs(gain).max()
-
-
-def test_an_unknown_first_standstill_warp_widens_the_static_loads_by_its_spread():
-    """An on-car height record does not reach under the car at the first stop: its warp is not
-    removed, and the static loads' uncertainty grows by the warp's spread over the road the
-    drive did measure. Road made here (random-phase sum of waves, not pipeline.synth): the
-    warp of cars parked at random places on it lies within 1.96 of those sd 90-99 % of the
-    time."""
-    from pipeline.identification.core import warp_spread
-
-    rng = np.random.default_rng(21)
-    x = np.arange(0.0, 3000.0, 0.05)
-    waves = 1.0 / rng.uniform(0.5, 60.0, 300)  # cycles/m
-    amplitude = 2e-3 * (waves / 0.1) ** -1.0 * rng.rayleigh(1.0, waves.size) / 20
-    tracks = [
-        (
-            amplitude
-            * np.cos(2 * np.pi * np.outer(x, waves) + rng.uniform(0, 2 * np.pi, waves.size))
-        ).sum(axis=1)
-        for _ in range(2)
-    ]
-    measured = x < 2000.0  # the drive measured the first 2 km
-    n = 4000
-    data = DriveData(
-        time_s=np.arange(n) * 0.01,
-        speed_mps=np.full(n, 10.0),
-        road_distance_m=np.linspace(10.0, 1990.0, n),
-        load_N=np.zeros((n, 4)),
-        load_sd_N=None,
-        profile_distance_m=x[measured],
-        left_height_m=tracks[0][measured],
-        right_height_m=tracks[1][measured],
-        sections=pd.DataFrame(),
-    )
-    gain = frequency_response(NOMINAL, np.zeros(1))[0].real
-    sd = warp_spread(data, NOMINAL, "point", gain)
-    assert np.all(sd > 5.0)  # tens of newtons on this road
-    # cars parked where the drive did not measure (the last km)
-    parked = DriveData(
-        **{**dataclasses.asdict(data), "road_distance_m": rng.uniform(2010, 2990, 500)}
-    )
-    parked = dataclasses.replace(
-        parked, profile_distance_m=x, left_height_m=tracks[0], right_height_m=tracks[1]
-    )
-    from pipeline.identification.core import effective_heights
-
-    warp = effective_heights(parked, NOMINAL, "point", np.arange(500)) @ gain.T
-    inside = np.abs(warp) <= 1.96 * sd
-    assert 0.88 <= inside.mean() <= 0.995, inside.mean(axis=0)
-    # flat_road_loads widens only a first standstill that is not usable
-    time = np.arange(2000) * 0.01
-    speed = np.where((time < 5) | (time > 15), 0.0, 10.0)
-    loads = np.tile(NOMINAL.static_wheel_load_N, (2000, 1)) + rng.normal(0, 2.0, (2000, 4))
-    static = static_loads(time, speed, loads)
-    heights = np.zeros((2, 4))
-    kept = flat_road_loads(static, gain, heights, np.array([True, True]), sd)
-    widened = flat_road_loads(static, gain, heights, np.array([False, True]), sd)
-    np.testing.assert_allclose(kept.wheel_load_sd_N, static.wheel_load_sd_N)
-    np.testing.assert_allclose(widened.wheel_load_sd_N, np.hypot(static.wheel_load_sd_N, sd))
 
 
 def test_a_correlated_pair_is_not_identifiable_only_where_it_is_loose():

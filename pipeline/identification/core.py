@@ -33,12 +33,11 @@ from pipeline.identification.model import (
     DYNAMIC_NAMES,
     ParameterSpace,
     StaticAxleLoads,
-    frequency_response,
     get_value,
     with_static_loads,
 )
 from pipeline.identification.settings import IdentificationSettings
-from pipeline.identification.static import StaticLoads, flat_road_loads, static_loads
+from pipeline.identification.static import StaticLoads, static_loads, warp_free_loads
 from pipeline.schema import WHEELS
 from pipeline.vehicle.parameters import AXLE_KEYS, AXLES, BODY_KEYS, VehicleParameters
 from pipeline.vehicle.tyre import MODELS as TYRE_MODELS
@@ -592,7 +591,6 @@ def identify(
             source, "key identification.method", "'frequency' or 'time'", repr(settings.method)
         )
     band = (float(settings.band_hz[0]), float(settings.band_hz[1]))
-    profile_range = (float(data.profile_distance_m[0]), float(data.profile_distance_m[-1]))
     data = refined_profile(data, reach_m=vehicle.wheelbase_m + 2.0)
     static = static_loads(
         data.time_s,
@@ -734,38 +732,11 @@ def identify(
             "per wheel's load (identification.load_gain_sd)"
         )
 
-    # the standstills' warp (uneven road under a four-wheeled car), with the identified car
-    gain = frequency_response(identified, np.zeros(1))[0].real
-    heights = np.array(
-        [
-            effective_heights(data, identified, tyre_model, np.arange(a, b)).mean(axis=0)
-            for a, b in static.runs
-        ]
-    )
-    measured = (profile_range[0], profile_range[1])
-    usable = np.array(
-        [
-            data.road_distance_m[a:b].min() - vehicle.wheelbase_m >= measured[0]
-            and data.road_distance_m[a:b].max() <= measured[1]
-            for a, b in static.runs
-        ]
-    )
-    if not usable.all():
-        notes.append(
-            f"{int((~usable).sum())} standstill(s) with a wheel beyond the measured profile: "
-            "its warp is not removed (the road under that wheel is unknown)"
-        )
-    # an on-car record does not reach under the rear wheels at the first standstill: the
-    # profile's end heights held there are a guess, and removing the warp they give was worse
-    # than leaving it (synthetic class C on-car drive: largest wheel error 0.49 % against
-    # 0.26 %)
-    static = flat_road_loads(
-        static,
-        gain,
-        heights,
-        usable,
-        unknown_warp_sd_N=None if usable[0] else warp_spread(data, identified, tyre_model, gain),
-    )
+    # the standstills' warp (uneven road under a four-wheeled car), with the identified car's
+    # roll stiffness split: no road heights needed (an on-car record does not reach under the
+    # rear wheels at the first stop; removing the warp of the heights held there was worse
+    # than leaving it, and leaving it put the on-car static loads up to 3.9 % off)
+    static = warp_free_loads(static, identified)
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
@@ -809,7 +780,9 @@ def identify(
     estimates.update(_static_estimates(vehicle, identified, static, space, cov))
     _add_file_values(estimates, vehicle)
 
-    validation = validate(data, vehicle, identified, tyre_model, held, static)
+    validation = validate(
+        data, vehicle, identified, tyre_model, held, static, settings.max_validation_s
+    )
     return Identification(
         vehicle=identified,
         nominal=vehicle,
@@ -826,33 +799,10 @@ def identify(
     )
 
 
-def warp_spread(
-    data: DriveData,
-    vehicle: VehicleParameters,
-    tyre_model: str,
-    static_gain: np.ndarray,
-    n_positions: int = 400,
-) -> np.ndarray:
-    """Standard deviation of the static warp load per wheel over the measured road, N (4,).
-
-    The car is placed at ``n_positions`` even positions along the drive where the road under
-    all four wheels was measured and ``H(0) w`` taken at each: the size of the warp of a
-    standstill whose road is unknown (an on-car record at the first stop), from the road the
-    same drive did measure.
-    """
-    x = np.asarray(data.road_distance_m, dtype=float)
-    lo, hi = float(np.nanmin(x)) + vehicle.wheelbase_m, float(np.nanmax(x))
-    if not hi > lo:
-        return np.zeros(len(WHEELS))
-    positions = np.linspace(lo, hi, n_positions)
-    placed = replace(data, road_distance_m=positions)
-    heights = effective_heights(placed, vehicle, tyre_model, np.arange(n_positions))
-    warp = heights @ np.asarray(static_gain, dtype=float).T
-    return warp.std(axis=0, ddof=1)
-
-
 def _statics_only(data, vehicle, static, reference, train, held, settings, reason):
     """Too little driving to fit: every dynamic parameter not identifiable, at its file value."""
+    static = warp_free_loads(static, reference)
+    reference = with_static_loads(vehicle, StaticAxleLoads(static.front_axle_N, static.rear_axle_N))
     estimates = {name: _file_value(vehicle, name, reason) for name in DYNAMIC_NAMES}
     space = ParameterSpace(
         reference, StaticAxleLoads(static.front_axle_N, static.rear_axle_N), (), {}
@@ -870,9 +820,11 @@ def _statics_only(data, vehicle, static, reference, train, held, settings, reaso
         correlation_names=(),
         correlation=np.zeros((0, 0)),
         train_sections=tuple(train),
-        validation=validate(data, vehicle, reference, tyre_model, held, static),
+        validation=validate(
+            data, vehicle, reference, tyre_model, held, static, settings.max_validation_s
+        ),
         method=settings.method,
-        notes=(reason + ": only the static loads (warp not removed) identified",),
+        notes=(reason + ": only the static loads identified",),
     )
 
 
@@ -957,16 +909,70 @@ def _static_estimates(vehicle, identified, static: StaticLoads, space, cov) -> d
     return out
 
 
-def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFrame:
-    """DLC and nRMSE of the identified and the file car per held-out section and wheel.
+#: Driving simulated before each held-out stretch, s: the body modes (about 1 Hz, damping
+#: ratio 0.2-0.4) forget the equilibrium start to below 1e-4 within it.
+VALIDATION_BURN_IN_S = 5.0
 
-    Both cars run over the whole drive (7-DOF, ``tyre_model``, lift-off), so that each section
-    starts from the state the car has there. ``dlc`` is the load's standard deviation over the
-    wheel's static load (measured: the standstills'; simulated: the car's own); ``nrmse`` the
-    RMSE over the measured standard deviation, as in the compare stage.
+
+def validation_rows(sections: pd.DataFrame, held, max_samples: int = 0) -> dict[int, np.ndarray]:
+    """Rows of the held-out sections that are validated: all of them, or at most
+    ``max_samples`` in all, shared by the speed classes and cut to the middle of each section
+    as the training rows are (:func:`capped_rows`; 0: no cap)."""
+    rows = _section_rows(sections, set(held))
+    speeds = dict(
+        zip(
+            sections["section_id"].astype(int),
+            sections["nominal_speed_kmh"].astype(float),
+            strict=True,
+        )
+    )
+    return capped_rows(rows, speeds, max_samples)
+
+
+def simulate_stretch(
+    data: DriveData, car: VehicleParameters, tyre_model: str, rows: np.ndarray, burn_in: int
+) -> np.ndarray:
+    """Simulated wheel loads of ``car`` at ``rows`` (consecutive), N, shape (len(rows), 4).
+
+    The 7-DOF car (``tyre_model`` contact, lift-off) starts at rest in equilibrium ``burn_in``
+    samples before the first row (or at the drive's start) on the profile around the stretch
+    only: memory and time in proportion to the stretch, not to the drive.
     """
     from pipeline.analysis.matched import simulate_matched
 
+    first = max(0, int(rows[0]) - burn_in)
+    span = slice(first, int(rows[-1]) + 1)
+    distance = data.road_distance_m[span]
+    margin = car.wheelbase_m + 5.0
+    x = data.profile_distance_m
+    lo = max(0, int(np.searchsorted(x, float(np.min(distance)) - margin)) - 1)
+    hi = min(x.size, int(np.searchsorted(x, float(np.max(distance)) + margin)) + 1)
+    load = simulate_matched(
+        car,
+        "full_car",
+        tyre_model,
+        data.time_s[span],
+        distance,
+        x[lo:hi],
+        data.left_height_m[lo:hi],
+        data.right_height_m[lo:hi],
+    ).load_N
+    return load[int(rows[0]) - first :]
+
+
+def validate(
+    data, nominal, identified, tyre_model, held, static, max_validation_s: float = 0.0
+) -> pd.DataFrame:
+    """DLC and nRMSE of the identified and the file car per held-out section and wheel.
+
+    Each car runs over each held-out section (7-DOF, ``tyre_model``, lift-off), from
+    :data:`VALIDATION_BURN_IN_S` before it, so that the section starts from the state the car
+    has there; at most ``max_validation_s`` of held-out driving in all (0: all of it; see
+    :func:`validation_rows`). ``dlc``
+    is the load's standard deviation over the wheel's static load (measured: the
+    standstills'; simulated: the car's own); ``nrmse`` the RMSE over the measured standard
+    deviation, as in the compare stage.
+    """
     columns = [
         "section_id",
         "nominal_speed_kmh",
@@ -981,18 +987,9 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
     ]
     if not held:
         return pd.DataFrame(columns=columns)
-    loads = {}
-    for label, car in (("identified", identified), ("nominal", nominal)):
-        loads[label] = simulate_matched(
-            car,
-            "full_car",
-            tyre_model,
-            data.time_s,
-            data.road_distance_m,
-            data.profile_distance_m,
-            data.left_height_m,
-            data.right_height_m,
-        ).load_N
+    dt = float(np.median(np.diff(data.time_s)))
+    burn_in = round(VALIDATION_BURN_IN_S / dt)
+    cars = {"identified": identified, "nominal": nominal}
     static_sim = {
         "identified": identified.static_wheel_load_N,
         "nominal": nominal.static_wheel_load_N,
@@ -1003,7 +1000,12 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
             data.sections["section_id"].astype(int), data.sections["nominal_speed_kmh"], strict=True
         )
     )
-    for sid, idx in _section_rows(data.sections, set(held)).items():
+    limit = round(max_validation_s / dt) if max_validation_s > 0 else 0
+    for sid, idx in validation_rows(data.sections, held, limit).items():
+        simulated = {
+            label: simulate_stretch(data, car, tyre_model, idx, burn_in)
+            for label, car in cars.items()
+        }
         for k, wheel in enumerate(WHEELS):
             measured = data.load_N[idx, k]
             ok = np.isfinite(measured)
@@ -1015,7 +1017,7 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
                 "measured_dlc": float(m.std() / static.wheel_load_N[k]),
             }
             for label in ("identified", "nominal"):
-                s = loads[label][idx, k][ok]
+                s = simulated[label][:, k][ok]
                 dlc = float(s.std() / static_sim[label][k])
                 row[f"{label}_dlc"] = dlc
                 row[f"{label}_dlc_relative_error"] = abs(dlc / row["measured_dlc"] - 1.0)

@@ -35,7 +35,9 @@ class IdentificationSettings:
     nuisance (0: none); the static loads are not affected. ``max_train_s``: at most this
     much of the training sections is fitted (shared by the speed classes, the middle of each
     section kept; 0: all of it): beyond it the intervals are set by the error floor (the
-    jackknife, the gain nuisance), not by the amount of data.
+    jackknife, the gain nuisance), not by the amount of data. ``max_validation_s``: at most
+    this much of the held-out sections is simulated for the validation (shared by the speed
+    classes, the middle of each section kept, as ``max_train_s``; 0: all of it).
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -52,3 +54,4 @@ class IdentificationSettings:
     min_block_s: float = 10.0
     load_gain_sd: float = 0.01
     max_train_s: float = 120.0
+    max_validation_s: float = 0.0

@@ -20,13 +20,15 @@ left of the centre line (reported; the vehicle file has no lateral CG key).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pipeline.calibration.wheel_loads import standstill_mask
 from pipeline.errors import InputError
+from pipeline.identification.model import set_values
 from pipeline.schema import GRAVITY_MPS2, STANDSTILL_SPEED_MPS, WHEELS
+from pipeline.vehicle.parameters import VehicleParameters
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,8 @@ class StaticLoads:
     n_samples: int
     runs: tuple[tuple[int, int], ...] = ()  # (start, stop) rows of each standstill
     run_load_N: np.ndarray | None = None  # (runs, 4) mean load per standstill
-    warp_correction_N: np.ndarray | None = None  # (4,) removed by :func:`flat_road_loads`
+    warp_correction_N: np.ndarray | None = None  # (4,) removed by :func:`warp_free_loads`
+    calibration_sd_N: np.ndarray | None = None  # (4,) the calibration's share of the sd
 
     @property
     def total_mass_kg(self) -> float:
@@ -127,58 +130,99 @@ def static_loads(
         calibration = np.where(np.isfinite(calibration), calibration, 0.0)
     sd = np.sqrt(spread**2 / max(n_runs, 1) + calibration**2)
     return StaticLoads(
-        value, sd, n_runs, int(rest.sum()), tuple((int(a), int(b)) for a, b in runs), means
+        value,
+        sd,
+        n_runs,
+        int(rest.sum()),
+        tuple((int(a), int(b)) for a, b in runs),
+        means,
+        calibration_sd_N=calibration,
     )
 
 
-def flat_road_loads(
-    static: StaticLoads,
-    static_gain: np.ndarray,
-    run_height_m: np.ndarray,
-    usable: np.ndarray | None = None,
-    unknown_warp_sd_N: np.ndarray | None = None,
-) -> StaticLoads:
-    """The static loads the car would have on a flat road.
+def warp_directions(vehicle: VehicleParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Static load patterns of ``vehicle``'s 7-DOF model, WHEELS order, shape (4,) each.
 
-    A four-wheeled car standing on an uneven road is warped: the road heights under the wheels
-    that no plane contains move load diagonally (``F = F_flat + H(0) w``, ``H(0)`` the static
-    road-to-load gain of the model, which is blind to heave, pitch and roll of the road plane).
-    The vehicle file's static loads are those of a flat road, so the warp at each standstill is
-    removed; the static loads are the first standstill's (see the module docstring).
+    ``warp``: the loads a unit diagonal road warp (heights ``(+1, -1, -1, +1)`` m under the
+    wheels) moves; ``roll``: those a unit roll moment on the body (a lateral CG offset) moves,
+    N per N m. Both from the static equilibrium ``K q = f`` of the model (tyre force
+    ``k_t (w - z_u)``). The warp pattern carries no net force and no pitch or roll moment,
+    so it is the one load pattern the three equilibrium conditions do not fix.
+    """
+    from pipeline.vehicle.full_car import full_car_model
 
-    Parameters
-    ----------
-    static : StaticLoads
-    static_gain : ndarray, shape (4, 4)
-        ``H(0)``, N/m.
-    run_height_m : ndarray, shape (runs, 4)
-        Mean effective road height under each wheel at each standstill, m.
-    usable : ndarray of bool, shape (runs,), optional
-        Standstills whose road heights are all measured (an on-car height record does not
-        reach under the rear wheels at the start); the warp of the others is not removed
-        (default: all are usable).
-    unknown_warp_sd_N : ndarray, shape (4,), optional
-        The spread of the warp over the measured road (the car placed along it): where the
-        first standstill's warp is not removed, it is an unknown of that size, added to the
-        static loads' standard uncertainty in quadrature.
+    model = full_car_model(vehicle)
+    k = model.stiffness_matrix()
+    kt = np.asarray(model.tyre_stiffness_N_per_m, dtype=float)
+    nb = model.n_body
+    w = np.array([1.0, -1.0, -1.0, 1.0])
+    force = np.zeros(k.shape[0])
+    force[nb:] = kt * w
+    warp = kt * (w - np.linalg.solve(k, force)[nb:])
+    moment = np.zeros(k.shape[0])
+    moment[1] = 1.0  # the roll degree of freedom (full_car: heave, roll, pitch)
+    roll = -kt * np.linalg.solve(k, moment)[nb:]
+    return warp, roll
+
+
+#: Relative uncertainty of the front wheel rates against the rear ones in the roll stiffness
+#: split of :func:`warp_free_loads` (the identified stiffnesses' intervals are 1-2 %; the
+#: 7-DOF model has no anti-roll bar, whose share of the roll stiffness it cannot see).
+ROLL_SPLIT_SD = 0.05
+
+
+def warp_free_loads(static: StaticLoads, vehicle: VehicleParameters) -> StaticLoads:
+    """The static loads the car would have on a flat road, without the road under it.
+
+    A four-wheeled car standing on an uneven road is warped: heights under the wheels that no
+    plane contains move load along the diagonal pattern ``u`` (:func:`warp_directions`).
+    The total, the front/rear and the left/right moment balances are warp-free; on a flat road
+    the fourth, diagonal, component follows from the springs: the per-axle symmetric loads
+    ``(1, 1, 0, 0)``, ``(0, 0, 1, 1)`` and the roll-moment pattern ``r`` of the car (its lateral
+    CG offset shared by the axles' roll stiffnesses). Each standstill's mean loads
+    ``m = s_f (1,1,0,0) + s_r (0,0,1,1) + l r + c u`` are solved for ``c`` and ``c u``
+    removed: ``F_flat = P m`` with ``P = I - u e_4^T B^-1``, ``B = [(1,1,0,0), (0,0,1,1), r,
+    u]``. Needs no road heights (an on-car record does not reach under the car at the first
+    stop), and only the car's roll stiffness split, which matters in proportion to the
+    lateral offset (none on a car loaded on its centre line).
+
+    The static loads are the first standstill's (see the module docstring); their standard
+    uncertainty, as in :func:`static_loads`, from the warp-free standstills' spread and the
+    calibration's per-wheel uncertainty, both through ``P``, and the roll stiffness split
+    (the change of ``F_flat`` when the front wheel rates are :data:`ROLL_SPLIT_SD` higher).
     """
     if static.run_load_N is None or not len(static.runs):
         return static
-    warp = run_height_m @ np.asarray(static_gain, dtype=float).T  # (runs, 4)
-    if usable is not None:
-        warp = warp * np.asarray(usable, dtype=float)[:, None]
-    flat = static.run_load_N - warp
+
+    def projection(car: VehicleParameters) -> np.ndarray:
+        warp, roll = warp_directions(car)
+        basis = np.column_stack([[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0], roll, warp])
+        return np.eye(4) - np.outer(warp, np.linalg.inv(basis)[3])
+
+    p = projection(vehicle)
+    flat = static.run_load_N @ p.T  # (runs, 4)
     value = flat[0].copy()
-    correction = static.wheel_load_N - value
-    sd = np.asarray(static.wheel_load_sd_N, dtype=float)
-    if unknown_warp_sd_N is not None and usable is not None and not bool(usable[0]):
-        sd = np.hypot(sd, np.asarray(unknown_warp_sd_N, dtype=float))
-    return StaticLoads(
-        value,
-        sd,
-        static.n_runs,
-        static.n_samples,
-        static.runs,
-        flat,
-        correction,
+    n_runs = len(static.runs)
+    spread = flat.std(axis=0, ddof=1) if n_runs > 1 else np.zeros(4)
+    calibration = (
+        np.zeros(4) if static.calibration_sd_N is None else np.asarray(static.calibration_sd_N)
+    )
+    calibration_var = np.diag(p @ np.diag(calibration**2) @ p.T)
+    # the roll stiffness split: front wheel rates ROLL_SPLIT_SD off
+    f = 1.0 + ROLL_SPLIT_SD
+    other = set_values(
+        vehicle,
+        {
+            f"axles.front.{key}": f * getattr(vehicle.front, key)
+            for key in ("suspension_stiffness_N_per_m", "tyre_stiffness_N_per_m")
+        },
+    )
+    split = projection(other) @ static.run_load_N[0] - value
+    sd = np.sqrt(spread**2 / n_runs + calibration_var + split**2)
+    return replace(
+        static,
+        wheel_load_N=value,
+        wheel_load_sd_N=sd,
+        run_load_N=flat,
+        warp_correction_N=static.wheel_load_N - value,
     )
