@@ -564,6 +564,106 @@ def combined_covariance(
     return corr * np.outer(sd, sd), dof
 
 
+@dataclass(frozen=True)
+class RoadNoise:
+    """The road heights' noise chosen by :func:`choose_road_noise` and the fit with it."""
+
+    noise_psd_m3: float
+    log_sd: float  # standard error of log(noise_psd_m3) (0 where none was found)
+    theta_slope: np.ndarray | None  # d theta / d log N, over ``free``
+    free: tuple[str, ...]
+    data: DriveData  # the drive with the Wiener-filtered profile
+    fit: freq.FrequencyFit
+    spectra: list
+    log_likelihood: dict[float, float]
+    note: str
+
+
+#: Noise levels tried, as shares of the measured profile's PSD at 2 cycles/m (a factor of 2
+#: apart; the search stops once the likelihood has fallen twice past its best).
+NOISE_SHARES = tuple(2.0 ** np.arange(-6.0, 2.0))
+
+
+def choose_road_noise(data, space, tyre_model, rows, band, settings, fit0) -> RoadNoise:
+    """The white noise level ``N`` of the measured road heights that maximises the loads'
+    Whittle likelihood, and the fit on the profile denoised with it
+    (:mod:`.road_noise`).
+
+    ``N`` is tried at 0 (``fit0``) and at :data:`NOISE_SHARES` of the profile's own PSD at
+    2 cycles/m, upwards until the likelihood has fallen twice past its best; a parabola in
+    ``log N`` through the best and its neighbours gives the optimum (refitted there) and,
+    from its curvature, the standard error of ``log N``. No noise is assumed where the
+    smallest share does not raise the likelihood.
+    """
+    from pipeline.identification.road_noise import denoised, profile_psd
+
+    spacing = float(np.median(np.diff(data.profile_distance_m)))
+    n, s = profile_psd(spacing, np.concatenate([data.left_height_m, data.right_height_m]))
+    reference = float(np.interp(2.0, n, s))
+
+    def fit_at(noise_psd: float, theta0):
+        d = denoised(data, noise_psd)
+        spectra = _spectra(d, space.reference, tyre_model, rows, band)
+        f = freq.fit_frequency(
+            space,
+            spectra,
+            theta0=theta0,
+            smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
+            rounds=2,
+        )
+        return d, f, spectra
+
+    tried = {0.0: (data, fit0, None)}
+    best_ll, falls, theta = float(fit0.log_likelihood), 0, fit0.theta
+    for share in NOISE_SHARES:
+        level = share * reference
+        tried[level] = fit_at(level, theta)
+        ll = float(tried[level][1].log_likelihood)
+        if ll > best_ll:
+            best_ll, falls, theta = ll, 0, tried[level][1].theta
+        else:
+            falls += 1
+            if falls >= 2 or len(tried) == 2:  # the smallest share no better than none
+                break
+    logl = {lv: float(v[1].log_likelihood) for lv, v in tried.items()}
+    best = max(logl, key=logl.get)
+    if best == 0.0:
+        spectra0 = _spectra(data, space.reference, tyre_model, rows, band)
+        return RoadNoise(
+            0.0,
+            0.0,
+            None,
+            space.free,
+            data,
+            fit0,
+            spectra0,
+            logl,
+            "road heights' noise: none found by the loads' likelihood",
+        )
+    level, log_sd, slope = best, 0.0, None
+    if best < max(logl):  # a maximum inside the range: refine it a factor sqrt(2) around
+        for other in (best / np.sqrt(2.0), best * np.sqrt(2.0)):
+            tried[other] = fit_at(other, tried[best][1].theta)
+        near = [best / np.sqrt(2.0), best, best * np.sqrt(2.0)]
+        u = np.log(near)
+        ll = np.array([float(tried[lv][1].log_likelihood) for lv in near])
+        a, b, _ = np.polyfit(u, ll, 2)
+        if a < 0:
+            level = float(np.exp(np.clip(-b / (2 * a), u[0], u[2])))
+            log_sd = float(np.sqrt(-1.0 / (2 * a)))
+            thetas = np.array([tried[lv][1].theta for lv in near])
+            slope = np.polyfit(u, thetas, 1)[0]  # (p,)
+            tried[level] = fit_at(level, tried[best][1].theta)
+    d, f, spectra = tried[level]
+    sd_m = np.sqrt(level / (2.0 * 0.1))
+    note = (
+        f"road heights' noise by the loads' likelihood: PSD {level:.3g} m^3 "
+        f"(white noise of {1e3 * sd_m:.2f} mm rms at 0.1 m spacing), log sd {log_sd:.2f}; "
+        "the fit on its Wiener estimate of the profile (errors in variables)"
+    )
+    return RoadNoise(level, log_sd, slope, space.free, d, f, spectra, logl, note)
+
+
 def identify(
     data: DriveData,
     vehicle: VehicleParameters,
@@ -672,6 +772,13 @@ def identify(
     tyre_model = max(log_l, key=log_l.get)
     fit = fits[tyre_model]
     spectra = spectra_by_model[tyre_model]
+    noise = None
+    measured = data  # the validation drives the cars over the measured profile
+    if settings.road_noise:
+        # the road heights' noise (errors in variables), by the loads' likelihood
+        noise = choose_road_noise(data, space, tyre_model, rows, band, settings, fit)
+        data, fit, spectra = noise.data, noise.fit, noise.spectra
+        notes.append(noise.note)
 
     # 3. identifiability: fix the worst offender at its file value, refit, repeat
     while True:
@@ -732,6 +839,10 @@ def identify(
             "per wheel's load (identification.load_gain_sd)"
         )
 
+    if noise is not None and noise.theta_slope is not None and space.free:
+        # the noise level's own uncertainty, through the slope d theta / d log N
+        slope = noise.theta_slope[[noise.free.index(n) for n in space.free]]
+        cov = cov + noise.log_sd**2 * np.outer(slope, slope)
     # the standstills' warp (uneven road under a four-wheeled car), with the identified car's
     # roll stiffness split: no road heights needed (an on-car record does not reach under the
     # rear wheels at the first stop; removing the warp of the heights held there was worse
@@ -781,7 +892,7 @@ def identify(
     _add_file_values(estimates, vehicle)
 
     validation = validate(
-        data, vehicle, identified, tyre_model, held, static, settings.max_validation_s
+        measured, vehicle, identified, tyre_model, held, static, settings.max_validation_s
     )
     return Identification(
         vehicle=identified,

@@ -38,6 +38,9 @@ class IdentificationSettings:
     jackknife, the gain nuisance), not by the amount of data. ``max_validation_s``: at most
     this much of the held-out sections is simulated for the validation (shared by the speed
     classes, the middle of each section kept, as ``max_train_s``; 0: all of it).
+    ``road_noise``: the road heights' white noise level is chosen by the loads' likelihood and
+    the fit made on the profile's Wiener estimate (errors in variables,
+    :mod:`pipeline.identification.road_noise`); off: the measured heights taken as exact.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -55,3 +58,4 @@ class IdentificationSettings:
     load_gain_sd: float = 0.01
     max_train_s: float = 120.0
     max_validation_s: float = 0.0
+    road_noise: bool = True

@@ -8,6 +8,8 @@ and ``<drive>.yaml`` (the identified car in the format of ``raw/vehicles``).
 
 from __future__ import annotations
 
+import numpy as np
+import pyarrow.parquet as pq
 import yaml
 
 from pipeline import schema
@@ -23,29 +25,38 @@ from pipeline.paths import Paths
 from pipeline.segmentation.distance_map import DistanceMap
 
 
+def _columns(path, names: list[str]) -> np.ndarray:
+    """Columns ``names`` of a Parquet table as one float array (n, len(names)), read a column
+    at a time (the read's peak: the array and one column, not a DataFrame beside it)."""
+    out = None
+    for k, name in enumerate(names):
+        column = read_table(path, columns=[name])[name].to_numpy(dtype=float)
+        if out is None:
+            out = np.empty((column.size, len(names)))
+        out[:, k] = column
+        del column
+    return out
+
+
 def drive_data(paths: Paths, drive_id: str, loads: str = "smoothed") -> DriveData:
     """The inputs of identification for one drive, from ``processed/``."""
-    signals = read_table(
-        paths.table("signals", drive_id), columns=[schema.TIME, schema.SPEED, schema.DISTANCE]
+    signals = _columns(
+        paths.table("signals", drive_id), [schema.TIME, schema.SPEED, schema.DISTANCE]
     )
-    smoothed = read_table(paths.table(loads, drive_id))
+    table = paths.table(loads, drive_id)
+    present = set(pq.read_schema(table).names)
     distance_map = DistanceMap.from_table(read_table(paths.table("alignment", drive_id)))
     profile = distance_map.aligned_profile(
         read_table(paths.table("profile", drive_id)), schema.DISTANCE
     )
     sections = read_table(paths.table("sections", drive_id))
-    distance = signals[schema.DISTANCE].to_numpy()
     sd_columns = [schema.load_sd(w) for w in schema.WHEELS]
     return DriveData(
-        time_s=signals[schema.TIME].to_numpy(),
-        speed_mps=signals[schema.SPEED].to_numpy(),
-        road_distance_m=distance_map.aligned_distance(distance),
-        load_N=smoothed[[schema.load(w) for w in schema.WHEELS]].to_numpy(),
-        load_sd_N=(
-            smoothed[sd_columns].to_numpy()
-            if all(c in smoothed.columns for c in sd_columns)
-            else None
-        ),
+        time_s=np.ascontiguousarray(signals[:, 0]),
+        speed_mps=np.ascontiguousarray(signals[:, 1]),
+        road_distance_m=distance_map.aligned_distance(signals[:, 2]),
+        load_N=_columns(table, [schema.load(w) for w in schema.WHEELS]),
+        load_sd_N=(_columns(table, sd_columns) if present.issuperset(sd_columns) else None),
         profile_distance_m=profile[schema.DISTANCE].to_numpy(),
         left_height_m=profile[schema.height("left")].to_numpy(),
         right_height_m=profile[schema.height("right")].to_numpy(),
