@@ -210,6 +210,7 @@ stages:
       - pipeline/identification/frequency.py
       - pipeline/identification/model.py
       - pipeline/identification/output.py
+      - pipeline/identification/road_noise.py
       - pipeline/identification/settings.py
       - pipeline/identification/static.py
       - pipeline/identification/timedomain.py

@@ -108,6 +108,8 @@ identification:                    # the car identified from its own drive (iden
   min_block_s: 10.0                # shortest jackknife block, s
   load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
   max_train_s: 120.0               # training data fitted at most (middle of each section, shared by the speed classes; 0: all)
+  max_validation_s: 0.0            # held-out driving simulated at most for the validation (shared as max_train_s; 0: all)
+  road_noise: true                 # the road heights' noise by the loads' likelihood, the fit on the profile's Wiener estimate
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)
