@@ -595,15 +595,30 @@ def choose_road_noise(data, space, tyre_model, rows, band, settings, fit0) -> Ro
     from its curvature, the standard error of ``log N``. No noise is assumed where the
     smallest share does not raise the likelihood.
     """
-    from pipeline.identification.road_noise import denoised, profile_psd
+    from pipeline.identification.road_noise import denoised, profile_psd, section_data
 
     spacing = float(np.median(np.diff(data.profile_distance_m)))
-    n, s = profile_psd(spacing, np.concatenate([data.left_height_m, data.right_height_m]))
-    reference = float(np.interp(2.0, n, s))
+    psd = (
+        profile_psd(spacing, data.left_height_m),
+        profile_psd(spacing, data.right_height_m),
+    )
+    reference = float(np.interp(2.0, psd[0][0], 0.5 * (psd[0][1] + psd[1][1])))
+    # the profile under each training stretch (both axles), filtered alone per level tried
+    reach = space.reference.wheelbase_m + 5.0
+    windows = {
+        sid: (
+            float(data.road_distance_m[r].min()) - reach,
+            float(data.road_distance_m[r].max()) + 5.0,
+        )
+        for sid, r in rows.items()
+    }
+    stretches = {sid: section_data(data, *w) for sid, w in windows.items()}
 
     def fit_at(noise_psd: float, theta0):
-        d = denoised(data, noise_psd)
-        spectra = _spectra(d, space.reference, tyre_model, rows, band)
+        spectra = []
+        for sid, r in rows.items():
+            d = denoised(stretches[sid], noise_psd, psd=psd)
+            spectra += _spectra(d, space.reference, tyre_model, {sid: r}, band)
         f = freq.fit_frequency(
             space,
             spectra,
@@ -611,7 +626,7 @@ def choose_road_noise(data, space, tyre_model, rows, band, settings, fit0) -> Ro
             smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
             rounds=2,
         )
-        return d, f, spectra
+        return None, f, spectra
 
     tried = {0.0: (data, fit0, None)}
     best_ll, falls, theta = float(fit0.log_likelihood), 0, fit0.theta
@@ -654,7 +669,8 @@ def choose_road_noise(data, space, tyre_model, rows, band, settings, fit0) -> Ro
             thetas = np.array([tried[lv][1].theta for lv in near])
             slope = np.polyfit(u, thetas, 1)[0]  # (p,)
             tried[level] = fit_at(level, tried[best][1].theta)
-    d, f, spectra = tried[level]
+    _, f, spectra = tried[level]
+    d = denoised(data, level, windows=list(windows.values()), psd=psd)
     sd_m = np.sqrt(level / (2.0 * 0.1))
     note = (
         f"road heights' noise by the loads' likelihood: PSD {level:.3g} m^3 "

@@ -42,7 +42,12 @@ def profile_psd(spacing_m: float, heights_m: np.ndarray) -> tuple[np.ndarray, np
     return scipy.signal.welch(h, fs=1.0 / spacing_m, nperseg=nperseg, detrend="linear")
 
 
-def wiener_profile(spacing_m: float, heights_m: np.ndarray, noise_psd_m3: float) -> np.ndarray:
+def wiener_profile(
+    spacing_m: float,
+    heights_m: np.ndarray,
+    noise_psd_m3: float,
+    psd: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """``E[h | m]`` of one track (see the module docstring), shape of ``heights_m``, m.
 
     Parameters
@@ -53,12 +58,15 @@ def wiener_profile(spacing_m: float, heights_m: np.ndarray, noise_psd_m3: float)
         Measured heights, m.
     noise_psd_m3 : float
         One-sided white noise spectrum ``N`` of the heights, m^3 (0: unchanged).
+    psd : (n cycles/m, S m^3), optional
+        The measured track's PSD (default: :func:`profile_psd` of ``heights_m``): a stretch
+        of a long profile is filtered with the spectrum of the whole track.
     """
     h = np.asarray(heights_m, dtype=float)
     if noise_psd_m3 <= 0 or h.size < 16:
         return h
     good = _finite(h)
-    n_psd, s_m = profile_psd(spacing_m, good)
+    n_psd, s_m = profile_psd(spacing_m, good) if psd is None else psd
     # mirrored ends: the FFT's circular continuation would join the two ends with a step
     pad = min(h.size - 1, round(SEGMENT_M / spacing_m))
     padded = np.concatenate([good[pad:0:-1], good, good[-2 : -pad - 2 : -1]])
@@ -72,16 +80,52 @@ def wiener_profile(spacing_m: float, heights_m: np.ndarray, noise_psd_m3: float)
     return np.where(np.isfinite(h), out, h)
 
 
-def denoised(data, noise_psd_m3: float):
+#: Profile kept beyond a stretch's used part when it is filtered alone, m (the filter's
+#: impulse response is a few metres long; the mirrored ends stay this far away).
+WINDOW_MARGIN_M = 100.0
+
+
+def denoised(data, noise_psd_m3: float, windows=None, psd=None):
     """``data`` (a :class:`~pipeline.identification.core.DriveData`) with both tracks replaced
-    by :func:`wiener_profile` (``noise_psd_m3`` <= 0: ``data`` itself)."""
+    by :func:`wiener_profile` (``noise_psd_m3`` <= 0: ``data`` itself).
+
+    ``windows``: ``(lo, hi)`` distance ranges, m; only the profile there is filtered (each
+    stretch with :data:`WINDOW_MARGIN_M` beyond it, then cut back), the rest left as
+    measured: the cost is that of the stretches, not of the drive. ``psd``: per track
+    ``(n, S)`` of the whole profile (default: each stretch's own).
+    """
     if noise_psd_m3 <= 0:
         return data
-    spacing = float(np.median(np.diff(data.profile_distance_m)))
+    x = data.profile_distance_m
+    spacing = float(np.median(np.diff(x)))
+    psd = psd or (None, None)
+    if windows is None:
+        return replace(
+            data,
+            left_height_m=wiener_profile(spacing, data.left_height_m, noise_psd_m3, psd[0]),
+            right_height_m=wiener_profile(spacing, data.right_height_m, noise_psd_m3, psd[1]),
+        )
+    tracks = [np.array(data.left_height_m, dtype=float), np.array(data.right_height_m)]
+    for lo, hi in windows:
+        a = int(np.searchsorted(x, lo - WINDOW_MARGIN_M))
+        b = int(np.searchsorted(x, hi + WINDOW_MARGIN_M))
+        keep = slice(int(np.searchsorted(x, lo)) - a, int(np.searchsorted(x, hi)) - a)
+        for k, measured in enumerate((data.left_height_m, data.right_height_m)):
+            filtered = wiener_profile(spacing, measured[a:b], noise_psd_m3, psd[k])
+            tracks[k][a:b][keep] = filtered[keep]
+    return replace(data, left_height_m=tracks[0], right_height_m=tracks[1])
+
+
+def section_data(data, lo: float, hi: float):
+    """``data`` with its profile cut to ``lo - WINDOW_MARGIN_M .. hi + WINDOW_MARGIN_M``."""
+    x = data.profile_distance_m
+    a = max(0, int(np.searchsorted(x, lo - WINDOW_MARGIN_M)))
+    b = int(np.searchsorted(x, hi + WINDOW_MARGIN_M))
     return replace(
         data,
-        left_height_m=wiener_profile(spacing, data.left_height_m, noise_psd_m3),
-        right_height_m=wiener_profile(spacing, data.right_height_m, noise_psd_m3),
+        profile_distance_m=x[a:b],
+        left_height_m=data.left_height_m[a:b],
+        right_height_m=data.right_height_m[a:b],
     )
 
 
