@@ -109,7 +109,7 @@ identification:                    # the car identified from its own drive (iden
   load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
   max_train_s: 120.0               # training data fitted at most (middle of each section, shared by the speed classes; 0: all)
   max_validation_s: 0.0            # held-out driving simulated at most for the validation (shared as max_train_s; 0: all)
-  road_noise: true                 # the road heights' noise by the loads' likelihood, the fit on the profile's Wiener estimate
+  road_noise: false                # true: the road heights' noise by the loads' likelihood, the fit on the profile's Wiener estimate (off until the FL/RL gauges' dynamic gain is fixed: README)
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

@@ -40,7 +40,11 @@ class IdentificationSettings:
     classes, the middle of each section kept, as ``max_train_s``; 0: all of it).
     ``road_noise``: the road heights' white noise level is chosen by the loads' likelihood and
     the fit made on the profile's Wiener estimate (errors in variables,
-    :mod:`pipeline.identification.road_noise`); off: the measured heights taken as exact.
+    :mod:`pipeline.identification.road_noise`); off (the default): the measured heights taken
+    as exact. On, the synthetic chain's rear tyre stiffness goes from -1.16 % (mean) to -0.17 %,
+    but the front one from +0.06 % to +1.07 % with 67 % coverage: the front's error was the
+    noise's attenuation cancelling the FL gauge's +1.3-2.1 % dynamic gain, which the loads stage
+    does not remove yet; switch it on once it does.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -58,4 +62,4 @@ class IdentificationSettings:
     load_gain_sd: float = 0.01
     max_train_s: float = 120.0
     max_validation_s: float = 0.0
-    road_noise: bool = True
+    road_noise: bool = False
