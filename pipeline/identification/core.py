@@ -33,12 +33,11 @@ from pipeline.identification.model import (
     DYNAMIC_NAMES,
     ParameterSpace,
     StaticAxleLoads,
-    frequency_response,
     get_value,
     with_static_loads,
 )
 from pipeline.identification.settings import IdentificationSettings
-from pipeline.identification.static import StaticLoads, flat_road_loads, static_loads
+from pipeline.identification.static import StaticLoads, static_loads, warp_free_loads
 from pipeline.schema import WHEELS
 from pipeline.vehicle.parameters import AXLE_KEYS, AXLES, BODY_KEYS, VehicleParameters
 from pipeline.vehicle.tyre import MODELS as TYRE_MODELS
@@ -565,6 +564,122 @@ def combined_covariance(
     return corr * np.outer(sd, sd), dof
 
 
+@dataclass(frozen=True)
+class RoadNoise:
+    """The road heights' noise chosen by :func:`choose_road_noise` and the fit with it."""
+
+    noise_psd_m3: float
+    log_sd: float  # standard error of log(noise_psd_m3) (0 where none was found)
+    theta_slope: np.ndarray | None  # d theta / d log N, over ``free``
+    free: tuple[str, ...]
+    data: DriveData  # the drive with the Wiener-filtered profile
+    fit: freq.FrequencyFit
+    spectra: list
+    log_likelihood: dict[float, float]
+    note: str
+
+
+#: Noise levels tried, as shares of the measured profile's PSD at 2 cycles/m (a factor of 2
+#: apart; the search stops once the likelihood has fallen twice past its best).
+NOISE_SHARES = tuple(2.0 ** np.arange(-6.0, 2.0))
+
+
+def choose_road_noise(data, space, tyre_model, rows, band, settings, fit0) -> RoadNoise:
+    """The white noise level ``N`` of the measured road heights that maximises the loads'
+    Whittle likelihood, and the fit on the profile denoised with it
+    (:mod:`.road_noise`).
+
+    ``N`` is tried at 0 (``fit0``) and at :data:`NOISE_SHARES` of the profile's own PSD at
+    2 cycles/m, upwards until the likelihood has fallen twice past its best; a parabola in
+    ``log N`` through the best and its neighbours gives the optimum (refitted there) and,
+    from its curvature, the standard error of ``log N``. No noise is assumed where the
+    smallest share does not raise the likelihood.
+    """
+    from pipeline.identification.road_noise import denoised, profile_psd, section_data
+
+    spacing = float(np.median(np.diff(data.profile_distance_m)))
+    psd = (
+        profile_psd(spacing, data.left_height_m),
+        profile_psd(spacing, data.right_height_m),
+    )
+    reference = float(np.interp(2.0, psd[0][0], 0.5 * (psd[0][1] + psd[1][1])))
+    # the profile under each training stretch (both axles), filtered alone per level tried
+    reach = space.reference.wheelbase_m + 5.0
+    windows = {
+        sid: (
+            float(data.road_distance_m[r].min()) - reach,
+            float(data.road_distance_m[r].max()) + 5.0,
+        )
+        for sid, r in rows.items()
+    }
+    stretches = {sid: section_data(data, *w) for sid, w in windows.items()}
+
+    def fit_at(noise_psd: float, theta0):
+        spectra = []
+        for sid, r in rows.items():
+            d = denoised(stretches[sid], noise_psd, psd=psd)
+            spectra += _spectra(d, space.reference, tyre_model, {sid: r}, band)
+        f = freq.fit_frequency(
+            space,
+            spectra,
+            theta0=theta0,
+            smoothing_bandwidth_hz=settings.smoothing_bandwidth_hz,
+            rounds=2,
+        )
+        return None, f, spectra
+
+    tried = {0.0: (data, fit0, None)}
+    best_ll, falls, theta = float(fit0.log_likelihood), 0, fit0.theta
+    for share in NOISE_SHARES:
+        level = share * reference
+        tried[level] = fit_at(level, theta)
+        ll = float(tried[level][1].log_likelihood)
+        if ll > best_ll:
+            best_ll, falls, theta = ll, 0, tried[level][1].theta
+        else:
+            falls += 1
+            if falls >= 2 or len(tried) == 2:  # the smallest share no better than none
+                break
+    logl = {lv: float(v[1].log_likelihood) for lv, v in tried.items()}
+    best = max(logl, key=logl.get)
+    if best == 0.0:
+        spectra0 = _spectra(data, space.reference, tyre_model, rows, band)
+        return RoadNoise(
+            0.0,
+            0.0,
+            None,
+            space.free,
+            data,
+            fit0,
+            spectra0,
+            logl,
+            "road heights' noise: none found by the loads' likelihood",
+        )
+    level, log_sd, slope = best, 0.0, None
+    if best < max(logl):  # a maximum inside the range: refine it a factor sqrt(2) around
+        for other in (best / np.sqrt(2.0), best * np.sqrt(2.0)):
+            tried[other] = fit_at(other, tried[best][1].theta)
+        near = [best / np.sqrt(2.0), best, best * np.sqrt(2.0)]
+        u = np.log(near)
+        ll = np.array([float(tried[lv][1].log_likelihood) for lv in near])
+        a, b, _ = np.polyfit(u, ll, 2)
+        if a < 0:
+            level = float(np.exp(np.clip(-b / (2 * a), u[0], u[2])))
+            log_sd = float(np.sqrt(-1.0 / (2 * a)))
+            thetas = np.array([tried[lv][1].theta for lv in near])
+            slope = np.polyfit(u, thetas, 1)[0]  # (p,)
+            tried[level] = fit_at(level, tried[best][1].theta)
+    _, f, spectra = tried[level]
+    d = denoised(data, level, windows=list(windows.values()), psd=psd)
+    sd_m = np.sqrt(level / (2.0 * 0.1))
+    note = (
+        f"road heights' noise by the loads' likelihood: PSD {level:.3g} m^3 "
+        f"(white noise of {1e3 * sd_m:.2f} mm rms at 0.1 m spacing), log sd {log_sd:.2f}; "
+        "the fit on its Wiener estimate of the profile (errors in variables)"
+    )
+    return RoadNoise(level, log_sd, slope, space.free, d, f, spectra, logl, note)
+
+
 def identify(
     data: DriveData,
     vehicle: VehicleParameters,
@@ -592,7 +707,6 @@ def identify(
             source, "key identification.method", "'frequency' or 'time'", repr(settings.method)
         )
     band = (float(settings.band_hz[0]), float(settings.band_hz[1]))
-    profile_range = (float(data.profile_distance_m[0]), float(data.profile_distance_m[-1]))
     data = refined_profile(data, reach_m=vehicle.wheelbase_m + 2.0)
     static = static_loads(
         data.time_s,
@@ -674,6 +788,13 @@ def identify(
     tyre_model = max(log_l, key=log_l.get)
     fit = fits[tyre_model]
     spectra = spectra_by_model[tyre_model]
+    noise = None
+    measured = data  # the validation drives the cars over the measured profile
+    if settings.road_noise:
+        # the road heights' noise (errors in variables), by the loads' likelihood
+        noise = choose_road_noise(data, space, tyre_model, rows, band, settings, fit)
+        data, fit, spectra = noise.data, noise.fit, noise.spectra
+        notes.append(noise.note)
 
     # 3. identifiability: fix the worst offender at its file value, refit, repeat
     while True:
@@ -734,38 +855,15 @@ def identify(
             "per wheel's load (identification.load_gain_sd)"
         )
 
-    # the standstills' warp (uneven road under a four-wheeled car), with the identified car
-    gain = frequency_response(identified, np.zeros(1))[0].real
-    heights = np.array(
-        [
-            effective_heights(data, identified, tyre_model, np.arange(a, b)).mean(axis=0)
-            for a, b in static.runs
-        ]
-    )
-    measured = (profile_range[0], profile_range[1])
-    usable = np.array(
-        [
-            data.road_distance_m[a:b].min() - vehicle.wheelbase_m >= measured[0]
-            and data.road_distance_m[a:b].max() <= measured[1]
-            for a, b in static.runs
-        ]
-    )
-    if not usable.all():
-        notes.append(
-            f"{int((~usable).sum())} standstill(s) with a wheel beyond the measured profile: "
-            "its warp is not removed (the road under that wheel is unknown)"
-        )
-    # an on-car record does not reach under the rear wheels at the first standstill: the
-    # profile's end heights held there are a guess, and removing the warp they give was worse
-    # than leaving it (synthetic class C on-car drive: largest wheel error 0.49 % against
-    # 0.26 %)
-    static = flat_road_loads(
-        static,
-        gain,
-        heights,
-        usable,
-        unknown_warp_sd_N=None if usable[0] else warp_spread(data, identified, tyre_model, gain),
-    )
+    if noise is not None and noise.theta_slope is not None and space.free:
+        # the noise level's own uncertainty, through the slope d theta / d log N
+        slope = noise.theta_slope[[noise.free.index(n) for n in space.free]]
+        cov = cov + noise.log_sd**2 * np.outer(slope, slope)
+    # the standstills' warp (uneven road under a four-wheeled car), with the identified car's
+    # roll stiffness split: no road heights needed (an on-car record does not reach under the
+    # rear wheels at the first stop; removing the warp of the heights held there was worse
+    # than leaving it, and leaving it put the on-car static loads up to 3.9 % off)
+    static = warp_free_loads(static, identified)
     axle_loads = StaticAxleLoads(static.front_axle_N, static.rear_axle_N)
     reference = with_static_loads(vehicle, axle_loads)
     space = ParameterSpace(reference, axle_loads, space.free, space.fixed)
@@ -809,7 +907,9 @@ def identify(
     estimates.update(_static_estimates(vehicle, identified, static, space, cov))
     _add_file_values(estimates, vehicle)
 
-    validation = validate(data, vehicle, identified, tyre_model, held, static)
+    validation = validate(
+        measured, vehicle, identified, tyre_model, held, static, settings.max_validation_s
+    )
     return Identification(
         vehicle=identified,
         nominal=vehicle,
@@ -826,33 +926,10 @@ def identify(
     )
 
 
-def warp_spread(
-    data: DriveData,
-    vehicle: VehicleParameters,
-    tyre_model: str,
-    static_gain: np.ndarray,
-    n_positions: int = 400,
-) -> np.ndarray:
-    """Standard deviation of the static warp load per wheel over the measured road, N (4,).
-
-    The car is placed at ``n_positions`` even positions along the drive where the road under
-    all four wheels was measured and ``H(0) w`` taken at each: the size of the warp of a
-    standstill whose road is unknown (an on-car record at the first stop), from the road the
-    same drive did measure.
-    """
-    x = np.asarray(data.road_distance_m, dtype=float)
-    lo, hi = float(np.nanmin(x)) + vehicle.wheelbase_m, float(np.nanmax(x))
-    if not hi > lo:
-        return np.zeros(len(WHEELS))
-    positions = np.linspace(lo, hi, n_positions)
-    placed = replace(data, road_distance_m=positions)
-    heights = effective_heights(placed, vehicle, tyre_model, np.arange(n_positions))
-    warp = heights @ np.asarray(static_gain, dtype=float).T
-    return warp.std(axis=0, ddof=1)
-
-
 def _statics_only(data, vehicle, static, reference, train, held, settings, reason):
     """Too little driving to fit: every dynamic parameter not identifiable, at its file value."""
+    static = warp_free_loads(static, reference)
+    reference = with_static_loads(vehicle, StaticAxleLoads(static.front_axle_N, static.rear_axle_N))
     estimates = {name: _file_value(vehicle, name, reason) for name in DYNAMIC_NAMES}
     space = ParameterSpace(
         reference, StaticAxleLoads(static.front_axle_N, static.rear_axle_N), (), {}
@@ -870,9 +947,11 @@ def _statics_only(data, vehicle, static, reference, train, held, settings, reaso
         correlation_names=(),
         correlation=np.zeros((0, 0)),
         train_sections=tuple(train),
-        validation=validate(data, vehicle, reference, tyre_model, held, static),
+        validation=validate(
+            data, vehicle, reference, tyre_model, held, static, settings.max_validation_s
+        ),
         method=settings.method,
-        notes=(reason + ": only the static loads (warp not removed) identified",),
+        notes=(reason + ": only the static loads identified",),
     )
 
 
@@ -957,16 +1036,70 @@ def _static_estimates(vehicle, identified, static: StaticLoads, space, cov) -> d
     return out
 
 
-def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFrame:
-    """DLC and nRMSE of the identified and the file car per held-out section and wheel.
+#: Driving simulated before each held-out stretch, s: the body modes (about 1 Hz, damping
+#: ratio 0.2-0.4) forget the equilibrium start to below 1e-4 within it.
+VALIDATION_BURN_IN_S = 5.0
 
-    Both cars run over the whole drive (7-DOF, ``tyre_model``, lift-off), so that each section
-    starts from the state the car has there. ``dlc`` is the load's standard deviation over the
-    wheel's static load (measured: the standstills'; simulated: the car's own); ``nrmse`` the
-    RMSE over the measured standard deviation, as in the compare stage.
+
+def validation_rows(sections: pd.DataFrame, held, max_samples: int = 0) -> dict[int, np.ndarray]:
+    """Rows of the held-out sections that are validated: all of them, or at most
+    ``max_samples`` in all, shared by the speed classes and cut to the middle of each section
+    as the training rows are (:func:`capped_rows`; 0: no cap)."""
+    rows = _section_rows(sections, set(held))
+    speeds = dict(
+        zip(
+            sections["section_id"].astype(int),
+            sections["nominal_speed_kmh"].astype(float),
+            strict=True,
+        )
+    )
+    return capped_rows(rows, speeds, max_samples)
+
+
+def simulate_stretch(
+    data: DriveData, car: VehicleParameters, tyre_model: str, rows: np.ndarray, burn_in: int
+) -> np.ndarray:
+    """Simulated wheel loads of ``car`` at ``rows`` (consecutive), N, shape (len(rows), 4).
+
+    The 7-DOF car (``tyre_model`` contact, lift-off) starts at rest in equilibrium ``burn_in``
+    samples before the first row (or at the drive's start) on the profile around the stretch
+    only: memory and time in proportion to the stretch, not to the drive.
     """
     from pipeline.analysis.matched import simulate_matched
 
+    first = max(0, int(rows[0]) - burn_in)
+    span = slice(first, int(rows[-1]) + 1)
+    distance = data.road_distance_m[span]
+    margin = car.wheelbase_m + 5.0
+    x = data.profile_distance_m
+    lo = max(0, int(np.searchsorted(x, float(np.min(distance)) - margin)) - 1)
+    hi = min(x.size, int(np.searchsorted(x, float(np.max(distance)) + margin)) + 1)
+    load = simulate_matched(
+        car,
+        "full_car",
+        tyre_model,
+        data.time_s[span],
+        distance,
+        x[lo:hi],
+        data.left_height_m[lo:hi],
+        data.right_height_m[lo:hi],
+    ).load_N
+    return load[int(rows[0]) - first :]
+
+
+def validate(
+    data, nominal, identified, tyre_model, held, static, max_validation_s: float = 0.0
+) -> pd.DataFrame:
+    """DLC and nRMSE of the identified and the file car per held-out section and wheel.
+
+    Each car runs over each held-out section (7-DOF, ``tyre_model``, lift-off), from
+    :data:`VALIDATION_BURN_IN_S` before it, so that the section starts from the state the car
+    has there; at most ``max_validation_s`` of held-out driving in all (0: all of it; see
+    :func:`validation_rows`). ``dlc``
+    is the load's standard deviation over the wheel's static load (measured: the
+    standstills'; simulated: the car's own); ``nrmse`` the RMSE over the measured standard
+    deviation, as in the compare stage.
+    """
     columns = [
         "section_id",
         "nominal_speed_kmh",
@@ -981,18 +1114,9 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
     ]
     if not held:
         return pd.DataFrame(columns=columns)
-    loads = {}
-    for label, car in (("identified", identified), ("nominal", nominal)):
-        loads[label] = simulate_matched(
-            car,
-            "full_car",
-            tyre_model,
-            data.time_s,
-            data.road_distance_m,
-            data.profile_distance_m,
-            data.left_height_m,
-            data.right_height_m,
-        ).load_N
+    dt = float(np.median(np.diff(data.time_s)))
+    burn_in = round(VALIDATION_BURN_IN_S / dt)
+    cars = {"identified": identified, "nominal": nominal}
     static_sim = {
         "identified": identified.static_wheel_load_N,
         "nominal": nominal.static_wheel_load_N,
@@ -1003,7 +1127,12 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
             data.sections["section_id"].astype(int), data.sections["nominal_speed_kmh"], strict=True
         )
     )
-    for sid, idx in _section_rows(data.sections, set(held)).items():
+    limit = round(max_validation_s / dt) if max_validation_s > 0 else 0
+    for sid, idx in validation_rows(data.sections, held, limit).items():
+        simulated = {
+            label: simulate_stretch(data, car, tyre_model, idx, burn_in)
+            for label, car in cars.items()
+        }
         for k, wheel in enumerate(WHEELS):
             measured = data.load_N[idx, k]
             ok = np.isfinite(measured)
@@ -1015,7 +1144,7 @@ def validate(data, nominal, identified, tyre_model, held, static) -> pd.DataFram
                 "measured_dlc": float(m.std() / static.wheel_load_N[k]),
             }
             for label in ("identified", "nominal"):
-                s = loads[label][idx, k][ok]
+                s = simulated[label][:, k][ok]
                 dlc = float(s.std() / static_sim[label][k])
                 row[f"{label}_dlc"] = dlc
                 row[f"{label}_dlc_relative_error"] = abs(dlc / row["measured_dlc"] - 1.0)

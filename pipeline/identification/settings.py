@@ -35,7 +35,16 @@ class IdentificationSettings:
     nuisance (0: none); the static loads are not affected. ``max_train_s``: at most this
     much of the training sections is fitted (shared by the speed classes, the middle of each
     section kept; 0: all of it): beyond it the intervals are set by the error floor (the
-    jackknife, the gain nuisance), not by the amount of data.
+    jackknife, the gain nuisance), not by the amount of data. ``max_validation_s``: at most
+    this much of the held-out sections is simulated for the validation (shared by the speed
+    classes, the middle of each section kept, as ``max_train_s``; 0: all of it).
+    ``road_noise``: the road heights' white noise level is chosen by the loads' likelihood and
+    the fit made on the profile's Wiener estimate (errors in variables,
+    :mod:`pipeline.identification.road_noise`); off (the default): the measured heights taken
+    as exact. On, the synthetic chain's rear tyre stiffness goes from -1.16 % (mean) to -0.17 %,
+    but the front one from +0.06 % to +1.07 % with 67 % coverage: the front's error was the
+    noise's attenuation cancelling the FL gauge's +1.3-2.1 % dynamic gain, which the loads stage
+    does not remove yet; switch it on once it does.
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -52,3 +61,5 @@ class IdentificationSettings:
     min_block_s: float = 10.0
     load_gain_sd: float = 0.01
     max_train_s: float = 120.0
+    max_validation_s: float = 0.0
+    road_noise: bool = False
