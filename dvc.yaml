@@ -74,6 +74,7 @@ stages:
       - raw/drives
       - raw/vehicles
       - pipeline/__init__.py
+      - pipeline/calibration/branch.py
       - pipeline/calibration/drive_loads.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py
@@ -101,6 +102,7 @@ stages:
       - pipeline/vehicle/parameters.py
     params:
       - drives
+      - loads
       - ingest.max_static_load_error
       - ingest.standstill_speed_mps
     outs:

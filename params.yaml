@@ -32,6 +32,12 @@ calibration:
   saturation_margin_V: 0.001
   confidence: 0.95                 # coverage of the prediction bands in the reports
 
+loads:                             # gauge voltages -> wheel loads (after calibrate)
+  branch: estimated                # hysteresis branch from the load's direction; mean: d = 0
+  branch_window_s: 0.02            # straight-line fit of the load rate for the branch
+  branch_dead_band_sd: 5.0         # dead band on that rate, x its noise sd
+  remove_stop_warp: true           # the stops' diagonal warp (+,-,-,+) is not zero drift
+
 smoothing:
   model: auto                      # by BIC: local_level, local_linear_trend or resonant
   criterion: bic                   # or aic

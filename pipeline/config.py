@@ -212,6 +212,7 @@ class PipelineConfig:
     drives: tuple[str, ...]
     ingest: IngestSettings = field(default_factory=IngestSettings)
     calibration: Any = None
+    loads: Any = None
     smoothing: SmoothingSettings = field(default_factory=SmoothingSettings)
     segmentation: Any = None
     alignment: AlignmentSettings = field(default_factory=AlignmentSettings)
@@ -225,13 +226,14 @@ class PipelineConfig:
 
 
 def _section_classes() -> dict[str, type]:
-    from pipeline.calibration.settings import CalibrationSettings
+    from pipeline.calibration.settings import CalibrationSettings, LoadsSettings
     from pipeline.identification.settings import IdentificationSettings
     from pipeline.segmentation.sections import SectionSettings
 
     return {
         "ingest": IngestSettings,
         "calibration": CalibrationSettings,
+        "loads": LoadsSettings,
         "smoothing": SmoothingSettings,
         "segmentation": SectionSettings,
         "alignment": AlignmentSettings,

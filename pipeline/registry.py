@@ -98,7 +98,12 @@ STAGES: tuple[Stage, ...] = (
         "loads",
         deps=("processed/signals", "processed/calibration", "raw/drives", "raw/vehicles"),
         outs=(Out("processed/loads"), Out(_QUALITY + "loads")),
-        params=("drives", "ingest.max_static_load_error", "ingest.standstill_speed_mps"),
+        params=(
+            "drives",
+            "loads",
+            "ingest.max_static_load_error",
+            "ingest.standstill_speed_mps",
+        ),
     ),
     Stage(
         "smooth",

@@ -1,12 +1,16 @@
 """One drive's wheel loads from its gauge voltages and calibrations (the loads stage's compute).
 
 Per wheel: the gauge's calibration (the session valid on the drive date, chosen by the caller)
-is inverted (classical calibration estimator, uncertainty propagated from the fit; the mean
-branch for a gauge with hysteresis), then the linear zero drift between the first and last
-standstill is removed (:mod:`pipeline.calibration.wheel_loads`). A gauge with hysteresis may
-stand on either branch at the final stop, so up to half the branch gap between the two stops
-is not taken for drift. The sum of the four static loads is checked against the vehicle's
-weight and the difference goes into the quality rows.
+is inverted (classical calibration estimator, uncertainty propagated from the fit). A gauge with
+hysteresis is inverted on the branch estimated from its own readings
+(:mod:`pipeline.calibration.branch`; ``loads.branch: mean``: on the mean branch, and then up
+to half the branch gap between the two stops is not taken for drift, since the gauge may stand
+on either branch at the final stop). The change of the four loads between the first and the
+last standstill is split into the ground's diagonal warp (real load) and the gauges' zero drift
+(:func:`pipeline.calibration.wheel_loads.stop_warp`; ``loads.remove_stop_warp``), and the
+drift is removed linearly in time (:mod:`pipeline.calibration.wheel_loads`). The sum of the
+four static loads is checked against the vehicle's weight and the difference goes into the
+quality rows.
 """
 
 from __future__ import annotations
@@ -17,9 +21,16 @@ import numpy as np
 import pandas as pd
 
 from pipeline import schema
+from pipeline.calibration.branch import branch_detectable, estimate_branch
 from pipeline.calibration.fit import CalibrationFit
 from pipeline.calibration.inverse import voltage_to_load
-from pipeline.calibration.wheel_loads import remove_linear_drift, standstill_mask
+from pipeline.calibration.settings import LoadsSettings
+from pipeline.calibration.wheel_loads import (
+    remove_linear_drift,
+    standstill_mask,
+    stop_means,
+    stop_warp,
+)
 from pipeline.errors import InputError
 from pipeline.quality import QualityRow, measured_row, quality_row
 from pipeline.units import VOLTAGE_UNITS
@@ -33,15 +44,18 @@ def _first_run(mask: np.ndarray) -> slice:
     return slice(int(edges[0]), int(edges[1])) if edges.size else slice(0, 0)
 
 
+def slope_V_per_N(fit: CalibrationFit, load_N: float) -> float:
+    """The gauge's sensitivity ``f'(F)`` at a load, V/N."""
+    derivative = np.polynomial.polynomial.polyder(np.asarray(fit.coefficients, dtype=float))
+    return float(np.polynomial.polynomial.polyval(load_N, derivative))
+
+
 def half_branch_gap_N(fit: CalibrationFit, load_N: np.ndarray) -> float:
     """Half the loading/unloading gap of a gauge, in N at its typical load (0 without)."""
     if not fit.hysteresis:
         return 0.0
     typical = float(np.nanmedian(load_N))
-    slope = np.polynomial.polynomial.polyval(
-        typical, np.polynomial.polynomial.polyder(np.asarray(fit.coefficients, dtype=float))
-    )
-    return abs(float(fit.hysteresis_V)) / 2.0 / abs(float(slope))
+    return abs(float(fit.hysteresis_V)) / 2.0 / abs(slope_V_per_N(fit, typical))
 
 
 def check_static_sum(
@@ -94,6 +108,8 @@ def calibrated_loads(
     standstill_speed_mps: float,
     max_static_load_error: float | None = None,
     source: str = "drive.yaml",
+    settings: LoadsSettings | None = None,
+    warp_pattern: np.ndarray | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
     """Wheel loads with their standard uncertainty, and the quality rows, of one drive.
 
@@ -117,6 +133,12 @@ def calibrated_loads(
         (:func:`check_static_sum`).
     source : str
         The drive.yaml path, for messages.
+    settings : LoadsSettings, optional
+        params.yaml's ``loads`` (default: its defaults).
+    warp_pattern : numpy.ndarray, optional
+        The vehicle's diagonal warp, shape (4,)
+        (:func:`pipeline.calibration.wheel_loads.warp_pattern`); without it no warp is
+        separated from the drift.
 
     Returns
     -------
@@ -124,10 +146,12 @@ def calibrated_loads(
         Time (s), distance (m), per wheel its load and load standard uncertainty (N).
     rows : list of QualityRow
     """
+    settings = settings or LoadsSettings()
     time = signals[schema.TIME].to_numpy()
     standstill = standstill_mask(
         time, signals[schema.SPEED].to_numpy(), speed_limit_mps=standstill_speed_mps
     )
+    interval = float(np.median(np.diff(time))) if time.size > 1 else 1.0
     frame: dict[str, np.ndarray] = {
         schema.TIME: time,
         schema.DISTANCE: signals[schema.DISTANCE].to_numpy(),
@@ -142,23 +166,64 @@ def calibrated_loads(
             f"speed below {standstill_speed_mps:g} m/s for at least 1 s",
         ),
     ]
-    static_sum = 0.0
     alternatives = {unit: 0.0 for unit in VOLTAGE_UNITS if unit != strain_unit}
     first_stop = _first_run(standstill)
+    ambiguity: dict[str, float] = {}
     for wheel in schema.WHEELS:
         fit = fits[wheel]
-        # drive data do not tell the loading direction: the mean branch, with the hysteresis
-        # carried in the uncertainty as a uniform term (pipeline.calibration.inverse)
         volts = signals[schema.volt(wheel)].to_numpy()
-        load, load_sd = voltage_to_load(fit, volts)
+        if settings.branch == "estimated" and branch_detectable(fit):
+            branch = estimate_branch(
+                fit,
+                volts,
+                interval,
+                window_s=settings.branch_window_s,
+                dead_band_sd=settings.branch_dead_band_sd,
+                rest=first_stop,
+            )
+            load, load_sd = voltage_to_load(fit, volts, branch.direction, branch.uncertain)
+            # the branch at the stops is estimated: their difference is not hysteresis
+            ambiguity[wheel] = 0.0
+            rows.append(
+                quality_row(
+                    STAGE,
+                    "hysteresis branch uncertain",
+                    schema.load(wheel),
+                    branch.uncertain,
+                    "flagged",
+                    f"branch from the load's direction, {branch.switches} switches, dead band "
+                    f"{branch.dead_band_N_per_s:.0f} N/s; uncertainty +- half the gap "
+                    f"{half_branch_gap_N(fit, load):.1f} N where flagged",
+                )
+            )
+            del branch
+        else:
+            # the mean branch (asked for, or a gap within the noise), the hysteresis carried
+            # in the uncertainty everywhere
+            load, load_sd = voltage_to_load(fit, volts)
+            ambiguity[wheel] = half_branch_gap_N(fit, load)
         for unit in alternatives:
             # the same standstill read in another voltage unit (no drift removal needed)
             scale = VOLTAGE_UNITS[unit] / VOLTAGE_UNITS[strain_unit]
             other, _ = voltage_to_load(fit, volts[first_stop] * scale)
             alternatives[unit] += float(np.nanmean(other)) if other.size else np.nan
-        drift = remove_linear_drift(time, load, standstill, half_branch_gap_N(fit, load))
-        frame[schema.load(wheel)] = drift.corrected_N
+        del volts
+        frame[schema.load(wheel)] = load
         frame[schema.load_sd(wheel)] = load_sd
+    means = np.array([stop_means(frame[schema.load(w)], standstill) for w in schema.WHEELS])
+    warp = np.zeros(len(schema.WHEELS))
+    if settings.remove_stop_warp and warp_pattern is not None:
+        slopes = np.array(
+            [slope_V_per_N(fits[w], means[k, 0]) for k, w in enumerate(schema.WHEELS)]
+        )
+        warp = stop_warp(means[:, 1] - means[:, 0], np.asarray(warp_pattern, float), slopes)
+    static_sum = 0.0
+    for k, wheel in enumerate(schema.WHEELS):
+        fit = fits[wheel]
+        drift = remove_linear_drift(
+            time, frame[schema.load(wheel)], standstill, ambiguity[wheel], float(warp[k])
+        )
+        frame[schema.load(wheel)] = drift.corrected_N
         static_sum += drift.static_load_N
         rows.append(
             measured_row(
@@ -179,6 +244,17 @@ def calibrated_loads(
                 "N over the drive, linear between first and last standstill",
             )
         )
+        if settings.remove_stop_warp and warp_pattern is not None:
+            rows.append(
+                measured_row(
+                    STAGE,
+                    "stop warp kept",
+                    schema.load(wheel),
+                    float(warp[k]),
+                    "N of the change between first and last standstill: the ground's diagonal "
+                    "warp (+,-,-,+), real load, not taken for drift",
+                )
+            )
         rows.append(
             measured_row(
                 STAGE,

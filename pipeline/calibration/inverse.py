@@ -21,11 +21,12 @@ prediction interval of a new reading mapped through the curve):
 with ``sigma`` the residual standard error (noise of the new reading), ``Sigma`` the parameter
 covariance (uncertainty of the curve) and ``u_h`` the direction term below.
 
-Unknown direction (drive data): the load's branch is not known, so the mean branch ``d = 0``
-is used. A reading is on the loading or the unloading branch, never in between, so the
-hysteresis is a two-point distribution at ``+-h/2`` about the mean branch, added in
-quadrature: ``u_h = h/2`` (a uniform distribution over the gap, ``(h/2)/sqrt(3)``, would
-understate it: drive loads sit at the gap's ends). With a known direction ``u_h = 0``.
+Unknown direction: the mean branch ``d = 0`` is used. A reading is on the loading or the
+unloading branch, never in between, so the hysteresis is a two-point distribution at ``+-h/2``
+about the mean branch, added in quadrature: ``u_h = h/2`` (a uniform distribution over the gap,
+``(h/2)/sqrt(3)``, would understate it: drive loads sit at the gap's ends). With a known
+direction ``u_h = 0``; with an estimated one (drive data, :mod:`pipeline.calibration.branch`)
+``u_h = h/2`` where the estimate marks the branch uncertain and 0 elsewhere.
 
 Voltages outside the range the curve reaches on its monotone interval (searched from -0.5 to
 3 times the largest calibration load, never past a turning point) and non-finite voltages give
@@ -71,6 +72,7 @@ def voltage_to_load(
     fit: CalibrationFit,
     voltage_V: np.ndarray,
     direction: np.ndarray | float | None = None,
+    uncertain: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Recover loads from voltages by inverting the fitted calibration curve.
 
@@ -82,7 +84,10 @@ def voltage_to_load(
         Measured voltages in V, any shape.
     direction : numpy.ndarray, float or None
         +1 loading, -1 unloading, 0 mean branch, broadcast against ``voltage_V``; None means
-        unknown (mean branch plus the uniform hysteresis term, see the module docstring).
+        unknown (mean branch plus the hysteresis term, see the module docstring).
+    uncertain : numpy.ndarray of bool, optional
+        With ``direction``: where the branch is not known (an estimated branch); there the
+        uncertainty carries the half gap ``h/2``. Shape of ``voltage_V``.
 
     Returns
     -------
@@ -101,6 +106,8 @@ def voltage_to_load(
     else:
         sign = np.broadcast_to(np.asarray(direction, dtype=float), voltage.shape)
         u_h2 = 0.0
+        if uncertain is not None and fit.hysteresis:
+            u_h2 = np.where(uncertain, gamma**2, 0.0)
     target = voltage - gamma * sign
 
     low, high = (r / scale for r in fit.load_range_N)

@@ -60,3 +60,44 @@ class CalibrationSettings:
                 raise InputError(
                     "params.yaml", f"calibration.{name}", expected, repr(getattr(self, name))
                 )
+
+
+BRANCHES: tuple[str, ...] = ("estimated", "mean")
+
+
+@dataclass(frozen=True)
+class LoadsSettings:
+    """Tunables of the loads stage (params.yaml section ``loads``).
+
+    Parameters
+    ----------
+    branch : {"estimated", "mean"}
+        How a gauge with hysteresis is inverted on drive data: on the branch estimated from
+        the load's direction (:mod:`pipeline.calibration.branch`), or on the mean branch with
+        the half gap as uncertainty everywhere (the behaviour before 2026-12-16).
+    branch_window_s : float
+        Length of the straight-line fit of the load rate for the branch, s.
+    branch_dead_band_sd : float
+        Dead band on that rate, in units of its noise sd.
+    remove_stop_warp : bool
+        Take the diagonal warp (+, -, -, + on FL, FR, RL, RR) of the four wheels' change
+        between the first and last standstill for what it is, a change of the ground under
+        the car, and not for zero drift (:func:`pipeline.calibration.wheel_loads.stop_warp`).
+    """
+
+    branch: str = "estimated"
+    branch_window_s: float = 0.02
+    branch_dead_band_sd: float = 5.0
+    remove_stop_warp: bool = True
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("branch", self.branch in BRANCHES, f"one of {', '.join(BRANCHES)}"),
+            ("branch_window_s", float(self.branch_window_s) > 0, "a positive time in s"),
+            ("branch_dead_band_sd", float(self.branch_dead_band_sd) > 0, "a positive number"),
+        )
+        for name, ok, expected in checks:
+            if not ok:
+                raise InputError(
+                    "params.yaml", f"loads.{name}", expected, repr(getattr(self, name))
+                )

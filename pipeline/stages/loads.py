@@ -12,6 +12,8 @@ import pandas as pd
 from pipeline import schema
 from pipeline.calibration.drive_loads import STAGE, calibrated_loads
 from pipeline.calibration.select import select_fit
+from pipeline.calibration.settings import LoadsSettings
+from pipeline.calibration.wheel_loads import warp_pattern
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
@@ -31,6 +33,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         drive_id,
         config.ingest.standstill_speed_mps,
         max_static_load_error=config.ingest.max_static_load_error,
+        settings=config.loads,
     )
     write_table(paths.table("loads", drive_id), loads)
     write_table(paths.quality(STAGE, drive_id), quality_frame(quality))
@@ -45,6 +48,7 @@ def drive_loads(
     meta=None,
     signals: pd.DataFrame | None = None,
     fits: dict | None = None,
+    settings: LoadsSettings | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
     """Loads and quality rows of one drive (reads inputs, writes nothing).
 
@@ -52,7 +56,7 @@ def drive_loads(
     vehicle's weight plus ``payload_kg`` is refused. ``meta`` and
     ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk, and
     ``fits`` (gauge id -> its fitted sessions, e.g. fitted in memory) the recorded
-    calibrations.
+    calibrations. ``settings``: params.yaml's ``loads`` (default: its defaults).
     """
     meta = meta or read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
@@ -81,4 +85,8 @@ def drive_loads(
         standstill_speed_mps=standstill_speed_mps,
         max_static_load_error=max_static_load_error,
         source=str(meta.source),
+        settings=settings,
+        warp_pattern=warp_pattern(
+            vehicle.axle("front").half_track_m, vehicle.axle("rear").half_track_m
+        ),
     )
