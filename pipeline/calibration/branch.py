@@ -22,26 +22,30 @@ The branch is estimated in two steps.
    ``sigma_F`` is the calibration's residual sd through the curve's slope, or the reading
    noise at the first standstill where that is larger.
 2. **Each switch placed where the readings jump.** A switch of branch is a step of
-   ``2 gamma`` in the voltage, at the sample where the load turns; the centred rate only
-   brackets it. Each switch is moved sample by sample to where the branch-corrected voltage
-   ``W = V - gamma d`` is smoothest: moving a switch changes ``d`` at one sample ``j`` by
-   ``Delta d`` and ``W_j`` by ``s = -gamma Delta d``, which changes the roughness
-   ``R = sum_k (W_{k-1} - 2 W_k + W_{k+1})^2`` by ``2 s (K^T K W)_j + 6 s^2`` (``K`` the
-   second difference; ``K^T K W`` the fourth difference). Moves that lower ``R`` are made,
-   non-overlapping ones together, until none does (at most :data:`REFINE_PASSES`).
+   ``2 gamma`` in the voltage at the sample where the load turns; the centred rate only
+   brackets it. Moving a switch by ``o`` samples changes ``d`` on a block of ``|o|`` samples
+   and the branch-corrected voltage ``W = V - gamma d`` there by ``s = -gamma Delta d``, which
+   changes the roughness ``R = sum_k (W_{k-1} - 2 W_k + W_{k+1})^2`` by
+   ``2 s sum_block (K^T K W) + c s^2`` (``K`` the second difference, ``K^T K W`` the fourth
+   difference of ``W``; ``c = 6`` for one sample, 4 for a longer block). Each switch takes
+   the move of at most ``reach = max(1, half window - 1)`` samples, never past its
+   neighbours, that lowers ``R`` most; every other switch per half pass, so that the moved
+   blocks never overlap, until no move lowers ``R`` (at most :data:`REFINE_PASSES`). A
+   switch moved onto its neighbour removes both (a wiggle the relay made up).
 
 A gauge whose gap is below :data:`MIN_GAP_NOISE_SD` reading noise sds (a hysteresis term the
 calibration found but the readings cannot show: 1.4 mV against 2.4 mV noise on a sample
 gauge) is inverted on the mean branch, its gap in the uncertainty.
 
 Where the data do not pin the branch down, the inverted load's uncertainty carries the full
-half gap (:func:`pipeline.calibration.inverse.voltage_to_load`): before the first move; at the
-two readings either side of every switch (:data:`SWITCH_SPREAD`; the gauge turned between
-readings, and the moment is known to a sample or two only: on the sample drive at 200 Hz 3-8 %
-of the moving samples sit on the other branch, nearly all of them there); and next to a switch whose
-placement lowers ``R`` by less than 3 noise sds of that change (``2 |s| sigma_V sqrt(70)``;
-70 is the fourth difference's sum of squared weights). Elsewhere the branch is taken as
-known.
+half gap (:func:`pipeline.calibration.inverse.voltage_to_load`): before the first move; on
+the :data:`SWITCH_SPREAD` readings either side of every switch (the gauge turned between
+readings, and the moment is known to a sample or two only: on sample-expressway-b at 200 Hz,
+with a switch every 6 samples, 3-8 % of the moving samples of FL and RL sit on the other
+branch than the generator's, 80-90 % of them within that spread); and as far as ``reach``
+either side of a switch whose placement beats a one-sample move by less than 3 noise sds of
+the change (``2 |s| sigma_V sqrt(70)``; 70 is the fourth difference's sum of squared
+weights). Elsewhere the branch is taken as known.
 """
 
 from __future__ import annotations
@@ -154,26 +158,41 @@ def relay(rate: np.ndarray, dead_band: float) -> np.ndarray:
     return np.where(turning, sign, before)
 
 
-def _switch_moves(voltage: np.ndarray, direction: np.ndarray, gamma: float):
-    """For every sample next to a switch: the branch it would take and the change of R."""
-    smooth = voltage - gamma * direction
-    rough = np.convolve(smooth, _SECOND, mode="full")
-    gradient = np.correlate(rough, _SECOND, mode="valid")  # (K^T K W)_j
-    left = np.concatenate([[0.0], direction[:-1]])
-    right = np.concatenate([direction[1:], [0.0]])
-    other = np.where(
-        (left != direction) & (left != 0),
-        left,
-        np.where((right != direction) & (right != 0), right, direction),
-    )
-    candidate = (other != direction) & (direction != 0)
-    step = -gamma * (other - direction)
-    change = np.where(candidate, 2.0 * step * gradient + 6.0 * step**2, 0.0)
-    return other, candidate, change
+def _offset_costs(
+    gradient_sum: np.ndarray,
+    switch: np.ndarray,
+    before: np.ndarray,
+    after: np.ndarray,
+    previous: np.ndarray,
+    following: np.ndarray,
+    gamma: float,
+    offset: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Change of the roughness when each switch moves by ``offset`` samples, and whether it may.
+
+    A switch after sample ``j`` moved later by ``o`` gives samples ``j+1 .. j+o`` the branch
+    before it, moved earlier the samples ``j+o+1 .. j`` the branch after it: a block of ``L``
+    samples whose ``W`` changes by ``s``. With ``g = K^T K W`` the change is
+    ``2 s sum_block g + s^2 c`` with ``c = 6`` for one sample and 4 for a longer block (the
+    second differences of a spike and of two steps).
+    """
+    if offset > 0:
+        first, last = switch + 1, switch + offset
+        allowed = last <= following
+        step = -gamma * (before - after)
+    else:
+        first, last = switch + offset + 1, switch
+        allowed = first > previous
+        step = -gamma * (after - before)
+    first = np.clip(first, 0, gradient_sum.size - 2)
+    last = np.clip(last, 0, gradient_sum.size - 2)
+    block = gradient_sum[last + 1] - gradient_sum[first]
+    size = 6.0 if abs(offset) == 1 else 4.0
+    return 2.0 * step * block + size * step**2, allowed
 
 
 def place_switches(
-    voltage_V: np.ndarray, direction: np.ndarray, gamma_V: float
+    voltage_V: np.ndarray, direction: np.ndarray, gamma_V: float, reach: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Move each branch switch to where ``V - gamma d`` is smoothest (step 2).
 
@@ -185,28 +204,59 @@ def place_switches(
         Branch from the relay, shape (n,).
     gamma_V : float
         Half the branch gap, V.
+    reach : int
+        Farthest a switch is moved in one pass, samples.
 
     Returns
     -------
     direction : numpy.ndarray
         The branch with every switch placed, shape (n,).
-    evidence : numpy.ndarray
-        Per sample, how much a move of the switch there would raise the roughness (V^2; inf
-        away from a switch), shape (n,).
+    margin : numpy.ndarray
+        Per switch (after sample ``switch[i]``), how much moving it by one sample either way
+        would raise the roughness, V^2; and the switch positions: ``(margin, switch)``.
     """
     direction = direction.copy()
-    for _ in range(REFINE_PASSES):
-        other, candidate, change = _switch_moves(voltage_V, direction, gamma_V)
-        padded = np.pad(change, 2, constant_values=0.0)
-        lowest = np.lib.stride_tricks.sliding_window_view(padded, 5).min(axis=1)
-        chosen = np.flatnonzero(candidate & (change < 0) & (change <= lowest))
-        if chosen.size == 0:
+    n = direction.size
+    margin = np.zeros(0)
+    switch = np.zeros(0, dtype=int)
+    for iteration in range(2 * REFINE_PASSES + 1):
+        smooth = voltage_V - gamma_V * direction
+        gradient = np.correlate(np.convolve(smooth, _SECOND, mode="full"), _SECOND, "valid")
+        del smooth
+        gradient_sum = np.concatenate([[0.0], np.cumsum(gradient)])
+        del gradient
+        switch = np.flatnonzero(np.diff(direction))
+        previous = np.concatenate([[-1], switch[:-1]])
+        following = np.concatenate([switch[1:], [n - 1]])
+        before, after = direction[switch], direction[switch + 1]
+        movable = (before != 0) & (after != 0)
+        best = np.zeros(switch.size)
+        best_offset = np.zeros(switch.size, dtype=int)
+        near = np.full(switch.size, np.inf)
+        for offset in [o for o in range(-reach, reach + 1) if o != 0]:
+            cost, allowed = _offset_costs(
+                gradient_sum, switch, before, after, previous, following, gamma_V, offset
+            )
+            if abs(offset) == 1:
+                near = np.minimum(near, np.where(allowed, cost, np.inf))
+            better = allowed & movable & (cost < best)
+            best = np.where(better, cost, best)
+            best_offset = np.where(better, offset, best_offset)
+        margin = np.where(movable, near, np.inf)
+        if iteration == 2 * REFINE_PASSES:
             break
-        # moves closer than 3 samples interact: the first of each cluster
-        chosen = chosen[np.concatenate([[True], np.diff(chosen) > 2])]
-        direction[chosen] = other[chosen]
-    _, candidate, change = _switch_moves(voltage_V, direction, gamma_V)
-    return direction, np.where(candidate, change, np.inf)
+        # every other switch per half pass: the moved blocks never overlap
+        parity = np.arange(switch.size) % 2 == iteration % 2
+        chosen = np.flatnonzero(parity & (best < 0))
+        if chosen.size == 0 and not np.any(best < 0):
+            break
+        offset = best_offset[chosen]
+        start = np.where(offset > 0, switch[chosen] + 1, switch[chosen] + offset + 1)
+        length = np.abs(offset)
+        value = np.where(offset > 0, before[chosen], after[chosen])
+        within = np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
+        direction[np.repeat(start, length) + within] = np.repeat(value, length)
+    return direction, np.stack([margin, switch.astype(float)]) if switch.size else np.zeros((2, 0))
 
 
 def estimate_branch(
@@ -271,13 +321,15 @@ def estimate_branch(
         direction = new
         load, _ = voltage_to_load(fit, voltage, direction)
     del load
-    direction, evidence = place_switches(_filled(voltage), direction, gamma)
+    reach = max(1, half_width - 1)
+    direction, (margin, switch) = place_switches(_filled(voltage), direction, gamma, reach)
+    switch = switch.astype(int)
     threshold = _UNCERTAIN_SD * 2.0 * (2.0 * gamma) * noise_V * np.sqrt(70.0)
-    # the gauge turned between two readings, placed to a sample or two: the two readings
-    # either side may be on the other branch
-    switch = np.flatnonzero(np.diff(direction))
-    beside = np.zeros(direction.size, dtype=bool)
-    for offset in range(-SWITCH_SPREAD + 1, SWITCH_SPREAD + 1):
-        beside[np.clip(switch + offset, 0, direction.size - 1)] = True
-    uncertain = (direction == 0) | beside | (evidence < threshold)
+    # the gauge turned between two readings, placed to a sample or two: the readings either
+    # side may be on the other branch; a switch the readings barely place, as far as it moved
+    spread = np.where(margin < threshold, reach, SWITCH_SPREAD)
+    beside = np.zeros(direction.size + 1, dtype=np.int32)
+    np.add.at(beside, np.clip(switch - spread + 1, 0, direction.size), 1)
+    np.add.at(beside, np.clip(switch + spread + 1, 0, direction.size), -1)
+    uncertain = (direction == 0) | (np.cumsum(beside)[:-1] > 0)
     return Branch(direction, uncertain, float(dead_band), float(noise_N))
