@@ -15,7 +15,7 @@ quality rows.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -98,7 +98,7 @@ def check_static_sum(
 
 
 def calibrated_loads(
-    signals: pd.DataFrame,
+    signals: pd.DataFrame | Callable[[str], np.ndarray],
     fits: Mapping[str, CalibrationFit],
     gauges: Mapping[str, str],
     *,
@@ -115,8 +115,10 @@ def calibrated_loads(
 
     Parameters
     ----------
-    signals : pandas.DataFrame
-        The ``signals`` table: time (s), distance (m), speed (m/s), a voltage (V) per wheel.
+    signals : pandas.DataFrame or callable
+        The ``signals`` table: time (s), distance (m), speed (m/s), a voltage (V) per wheel;
+        or a function of a column name giving that column (read one at a time, as the stage
+        does on a long drive).
     fits : mapping
         Wheel -> the calibration of its gauge valid on the drive date.
     gauges : mapping
@@ -143,18 +145,18 @@ def calibrated_loads(
     Returns
     -------
     loads : pandas.DataFrame
-        Time (s), distance (m), per wheel its load and load standard uncertainty (N).
+        Time (s), distance (m), per wheel its load and load standard uncertainty (N); one
+        block per column, not copied.
     rows : list of QualityRow
     """
     settings = settings or LoadsSettings()
-    time = signals[schema.TIME].to_numpy()
-    standstill = standstill_mask(
-        time, signals[schema.SPEED].to_numpy(), speed_limit_mps=standstill_speed_mps
-    )
+    column = signals if callable(signals) else (lambda name: signals[name].to_numpy())
+    time = column(schema.TIME)
+    standstill = standstill_mask(time, column(schema.SPEED), speed_limit_mps=standstill_speed_mps)
     interval = float(np.median(np.diff(time))) if time.size > 1 else 1.0
     frame: dict[str, np.ndarray] = {
         schema.TIME: time,
-        schema.DISTANCE: signals[schema.DISTANCE].to_numpy(),
+        schema.DISTANCE: column(schema.DISTANCE),
     }
     rows: list[QualityRow] = [
         quality_row(
@@ -171,7 +173,7 @@ def calibrated_loads(
     ambiguity: dict[str, float] = {}
     for wheel in schema.WHEELS:
         fit = fits[wheel]
-        volts = signals[schema.volt(wheel)].to_numpy()
+        volts = column(schema.volt(wheel))
         if settings.branch == "estimated" and branch_detectable(fit):
             branch = estimate_branch(
                 fit,
@@ -288,4 +290,4 @@ def calibrated_loads(
     columns = [schema.TIME, schema.DISTANCE]
     for wheel in schema.WHEELS:
         columns += [schema.load(wheel), schema.load_sd(wheel)]
-    return pd.DataFrame(frame, columns=columns), rows
+    return pd.DataFrame(frame, columns=columns, copy=False), rows

@@ -42,6 +42,7 @@ from pipeline.calibration.fit import CalibrationFit
 _P = np.polynomial.polynomial
 _GRID_POINTS = 4097
 _SEARCH_RANGE = (-0.5, 3.0)  # in units of the largest calibration load
+_CHUNK = 1 << 18  # samples per part of the uncertainty's design rows
 
 
 def _scaled(fit: CalibrationFit) -> tuple[np.ndarray, np.ndarray, float]:
@@ -100,15 +101,18 @@ def voltage_to_load(
     voltage = np.asarray(voltage_V, dtype=float)
     coefficients, covariance, scale = _scaled(fit)
     gamma = fit.hysteresis_V / 2.0
+    flat_voltage = voltage.reshape(-1)
     if direction is None:
-        sign = np.zeros_like(voltage)
+        sign = None
         u_h2 = gamma**2 if fit.hysteresis else 0.0
     else:
-        sign = np.broadcast_to(np.asarray(direction, dtype=float), voltage.shape)
+        sign = np.broadcast_to(np.asarray(direction, dtype=float), voltage.shape).reshape(-1)
         u_h2 = 0.0
-        if uncertain is not None and fit.hysteresis:
-            u_h2 = np.where(uncertain, gamma**2, 0.0)
-    target = voltage - gamma * sign
+    flat_uncertain = (
+        np.broadcast_to(np.asarray(uncertain, dtype=bool), voltage.shape).reshape(-1)
+        if direction is not None and uncertain is not None and fit.hysteresis
+        else None
+    )
 
     low, high = (r / scale for r in fit.load_range_N)
     lo, hi = _monotone_domain(coefficients, low, high)
@@ -116,24 +120,53 @@ def voltage_to_load(
     values = _P.polyval(grid, coefficients)
     if values[-1] < values[0]:
         grid, values = grid[::-1], values[::-1]
-    inside = (target >= values[0]) & (target <= values[-1])
-    x = np.interp(np.where(inside, target, values[0]), values, grid)
     derivative = _P.polyder(coefficients)
-    xi, ti = x[inside], target[inside]
-    for _ in range(30):
-        step = (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
-        xi = xi - step
-        if not np.any(np.abs(step) * scale > 1e-10):
-            break
-    x[inside] = xi
 
-    g = np.stack([x**k for k in range(fit.order + 1)] + ([sign] if fit.hysteresis else []), -1)
-    curve_var = np.einsum("...i,ij,...j->...", g, covariance, g)
-    voltage_var = fit.residual_sd_V**2 + curve_var + u_h2
-    slope_V_per_N = _P.polyval(x, derivative) / scale
-    load = np.where(inside, x * scale, np.nan)
-    load_sd = np.where(inside, np.sqrt(voltage_var) / np.abs(slope_V_per_N), np.nan)
-    return load, load_sd
+    def start(part: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        part_sign = np.zeros(part.stop - part.start) if sign is None else sign[part]
+        target = flat_voltage[part] - gamma * part_sign
+        inside = (target >= values[0]) & (target <= values[-1])
+        x = np.interp(np.where(inside, target, values[0]), values, grid)
+        return part_sign, target, inside, x
+
+    def newton_steps(xi: np.ndarray, ti: np.ndarray) -> int:
+        """Steps until no reading moves by more than 1e-10 N (at most 30)."""
+        for count in range(1, 31):
+            step = (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
+            xi = xi - step
+            if not np.any(np.abs(step) * scale > 1e-10):
+                return count
+        return 30
+
+    # Newton's steps stop when every reading has converged: the parts (which keep a long
+    # drive's temporaries small) first find how many steps the whole takes, then all take them
+    parts = [
+        slice(i, min(i + _CHUNK, flat_voltage.size)) for i in range(0, flat_voltage.size, _CHUNK)
+    ]
+    steps = 1
+    for part in parts:
+        _, target, inside, x = start(part)
+        steps = max(steps, newton_steps(x[inside], target[inside]))
+    load = np.empty(flat_voltage.size)
+    load_sd = np.empty(flat_voltage.size)
+    for part in parts:
+        part_sign, target, inside, x = start(part)
+        xi = x[inside]
+        ti = target[inside]
+        for _ in range(steps):
+            xi = xi - (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
+        x[inside] = xi
+        columns = [x**k for k in range(fit.order + 1)] + ([part_sign] if fit.hysteresis else [])
+        g = np.stack(columns, -1)
+        curve_var = np.einsum("...i,ij,...j->...", g, covariance, g)
+        part_u_h2 = (
+            u_h2 if flat_uncertain is None else np.where(flat_uncertain[part], gamma**2, 0.0)
+        )
+        voltage_var = fit.residual_sd_V**2 + curve_var + part_u_h2
+        slope_V_per_N = _P.polyval(x, derivative) / scale
+        load[part] = np.where(inside, x * scale, np.nan)
+        load_sd[part] = np.where(inside, np.sqrt(voltage_var) / np.abs(slope_V_per_N), np.nan)
+    return load.reshape(voltage.shape), load_sd.reshape(voltage.shape)
 
 
 def load_interval(

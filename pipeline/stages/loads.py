@@ -18,7 +18,7 @@ from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
-from pipeline.io.parquet import read_table, write_table
+from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
@@ -35,7 +35,11 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         max_static_load_error=config.ingest.max_static_load_error,
         settings=config.loads,
     )
-    write_table(paths.table("loads", drive_id), loads)
+    # the bytes write_table writes for the whole frame (TableWriter), a row group at a time
+    with TableWriter(paths.table("loads", drive_id)) as writer:
+        for start in range(0, max(len(loads), 1), ROW_GROUP_ROWS):
+            writer.write(loads.iloc[start : start + ROW_GROUP_ROWS])
+    del loads
     write_table(paths.quality(STAGE, drive_id), quality_frame(quality))
 
 
@@ -54,14 +58,19 @@ def drive_loads(
 
     With ``max_static_load_error`` (a fraction) a static wheel-load sum further from the
     vehicle's weight plus ``payload_kg`` is refused. ``meta`` and
-    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk, and
+    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk (read
+    a column at a time otherwise), and
     ``fits`` (gauge id -> its fitted sessions, e.g. fitted in memory) the recorded
     calibrations. ``settings``: params.yaml's ``loads`` (default: its defaults).
     """
     meta = meta or read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
     if signals is None:
-        signals = read_table(paths.table("signals", drive_id))
+        source = paths.table("signals", drive_id)
+
+        def signals(name: str):  # one column at a time: a long drive's voltages are large
+            return read_table(source, [name])[name].to_numpy()
+
     wheel_fits = {}
     for wheel in schema.WHEELS:
         gauge_id = meta.strain.gauges[wheel]
