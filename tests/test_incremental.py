@@ -57,6 +57,7 @@ def test_params_are_hashed_per_key_the_stage_reads(sandbox):
     paths = Paths.at(sandbox)
     config = load_config(paths.params)
     assert set(incremental.params_hashes(config, "loads")) == {
+        "loads",
         "ingest.max_static_load_error",
         "ingest.standstill_speed_mps",
     }
