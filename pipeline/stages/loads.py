@@ -12,11 +12,13 @@ import pandas as pd
 from pipeline import schema
 from pipeline.calibration.drive_loads import STAGE, calibrated_loads
 from pipeline.calibration.select import select_fit
+from pipeline.calibration.settings import LoadsSettings
+from pipeline.calibration.wheel_loads import warp_pattern
 from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
-from pipeline.io.parquet import read_table, write_table
+from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, read_table, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
@@ -31,8 +33,13 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
         drive_id,
         config.ingest.standstill_speed_mps,
         max_static_load_error=config.ingest.max_static_load_error,
+        settings=config.loads,
     )
-    write_table(paths.table("loads", drive_id), loads)
+    # the bytes write_table writes for the whole frame (TableWriter), a row group at a time
+    with TableWriter(paths.table("loads", drive_id)) as writer:
+        for start in range(0, max(len(loads), 1), ROW_GROUP_ROWS):
+            writer.write(loads.iloc[start : start + ROW_GROUP_ROWS])
+    del loads
     write_table(paths.quality(STAGE, drive_id), quality_frame(quality))
 
 
@@ -45,19 +52,25 @@ def drive_loads(
     meta=None,
     signals: pd.DataFrame | None = None,
     fits: dict | None = None,
+    settings: LoadsSettings | None = None,
 ) -> tuple[pd.DataFrame, list[QualityRow]]:
     """Loads and quality rows of one drive (reads inputs, writes nothing).
 
     With ``max_static_load_error`` (a fraction) a static wheel-load sum further from the
     vehicle's weight plus ``payload_kg`` is refused. ``meta`` and
-    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk, and
+    ``signals`` (an ingest result's, e.g. in ``validate``) replace reading them from disk (read
+    a column at a time otherwise), and
     ``fits`` (gauge id -> its fitted sessions, e.g. fitted in memory) the recorded
-    calibrations.
+    calibrations. ``settings``: params.yaml's ``loads`` (default: its defaults).
     """
     meta = meta or read_drive_meta(paths, drive_id)
     vehicle = read_vehicle(paths, meta.vehicle_id)
     if signals is None:
-        signals = read_table(paths.table("signals", drive_id))
+        source = paths.table("signals", drive_id)
+
+        def signals(name: str):  # one column at a time: a long drive's voltages are large
+            return read_table(source, [name])[name].to_numpy()
+
     wheel_fits = {}
     for wheel in schema.WHEELS:
         gauge_id = meta.strain.gauges[wheel]
@@ -81,4 +94,8 @@ def drive_loads(
         standstill_speed_mps=standstill_speed_mps,
         max_static_load_error=max_static_load_error,
         source=str(meta.source),
+        settings=settings,
+        warp_pattern=warp_pattern(
+            vehicle.axle("front").half_track_m, vehicle.axle("rear").half_track_m
+        ),
     )
