@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import scipy.fft
 import scipy.linalg
 import scipy.signal
 
@@ -164,6 +165,27 @@ def test_band_limit_removes_out_of_band_waves_and_keeps_those_inside():
     out = band_limit(inside + outside, GRID, Band(0.5, 80.0, "", ""))
     core = slice(4000, -4000)
     assert np.abs(out[core] - inside[core]).max() < 0.01
+
+
+@pytest.mark.parametrize("shape", [(3001,), (7, 1999)])
+@pytest.mark.parametrize("contact_m", [0.0, 0.15])
+def test_band_limit_is_the_filtered_mirror_extension(shape, contact_m):
+    # reference: the profile held to the transform length, extended by its mirror image, filtered
+    # by an rfft / irfft of the doubled length (what the DCT form stands for)
+    h = np.cumsum(np.random.default_rng(5).normal(size=shape), axis=-1) * 1e-3
+    band = Band(0.4, 60.0, "", "")
+    m = shape[-1]
+    m_fast = m
+    while scipy.fft.next_fast_len(2 * m_fast, real=True) != 2 * m_fast:
+        m_fast += 1
+    padded = np.concatenate([h, np.repeat(h[..., -1:], m_fast - m, axis=-1)], axis=-1)
+    mirrored = np.concatenate([padded, padded[..., ::-1]], axis=-1)
+    n = np.fft.rfftfreq(2 * m_fast, GRID)
+    spectrum = np.fft.rfft(mirrored, axis=-1) * band_response(n, band, contact_m)
+    expected = np.fft.irfft(spectrum, 2 * m_fast, axis=-1)[..., :m]
+    out = band_limit(h, GRID, band, contact_m)
+    assert out.shape == h.shape
+    assert np.abs(out - expected).max() <= 1e-12 * np.abs(expected).max()
 
 
 # ------------------------------------------------------------------------- known truth

@@ -238,7 +238,11 @@ def band_limit(
     """Band-limit a regular profile (or rows of profiles, last axis) with :func:`band_response`.
 
     Applied in the frequency domain to the profile extended by its mirror image (no jump at the
-    ends of the circular transform); ``height_m`` must be finite.
+    ends of the circular transform); ``height_m`` must be finite. The transform of the mirror
+    extension ``[h, h[::-1]]`` (length ``2 m``) is the DCT-II of ``h`` at the frequencies
+    ``k / (2 m dx)``, and a real even response keeps the extension even, so the filter is a
+    DCT-II, a product and a DCT-III of the profile itself: the same result (to rounding) as the
+    explicit extension's rfft / irfft, without the doubled complex arrays.
     """
     h = np.asarray(height_m, dtype=float)
     m = h.shape[-1]
@@ -247,10 +251,9 @@ def band_limit(
     while scipy.fft.next_fast_len(2 * m_fast, real=True) != 2 * m_fast:
         m_fast += 1
     padded = np.concatenate([h, np.repeat(h[..., -1:], m_fast - m, axis=-1)], axis=-1)
-    mirrored = np.concatenate([padded, padded[..., ::-1]], axis=-1)
-    n = np.fft.rfftfreq(2 * m_fast, interval_m)
-    spectrum = scipy.fft.rfft(mirrored, axis=-1) * band_response(n, band, contact_m)
-    return scipy.fft.irfft(spectrum, 2 * m_fast, axis=-1)[..., :m]
+    n = np.arange(m_fast) / (2 * m_fast * interval_m)
+    coefficients = scipy.fft.dct(padded, type=2, axis=-1) * band_response(n, band, contact_m)
+    return scipy.fft.idct(coefficients, type=2, axis=-1)[..., :m]
 
 
 def fit_hyperparameters(
