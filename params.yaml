@@ -112,10 +112,10 @@ identification:                    # the car identified from its own drive (iden
   min_train_s: 30.0                # less driving to fit on: nothing dynamic is estimated
   jackknife_blocks: 8              # blocks of the training sections for the jackknife variance (0: off)
   min_block_s: 10.0                # shortest jackknife block, s
-  load_gain_sd: 0.01               # relative uncertainty of each wheel's dynamic load gain (hysteresis), in the intervals
+  load_gain_sd: 0.005              # relative uncertainty of each wheel's dynamic load gain (hysteresis left after the loads stage's branch estimate), in the intervals
   max_train_s: 120.0               # training data fitted at most (middle of each section, shared by the speed classes; 0: all)
   max_validation_s: 0.0            # held-out driving simulated at most for the validation (shared as max_train_s; 0: all)
-  road_noise: false                # true: the road heights' noise by the loads' likelihood, the fit on the profile's Wiener estimate (off until the FL/RL gauges' dynamic gain is fixed: README)
+  road_noise: true                 # the road heights' noise by the loads' likelihood, the fit on the profile's Wiener estimate (errors in variables; false: heights taken as exact)
 
 fleet:
   workers: 1          # drives at once, each in its own process (1: in the stage's process)

@@ -30,8 +30,10 @@ class IdentificationSettings:
     ``min_block_s``) and each parameter's variance is the larger of the likelihood's and the
     delete-one-block jackknife's (fewer than 3 blocks, or 0: the likelihood's alone).
     ``load_gain_sd``: the relative standard uncertainty of each wheel's measured dynamic load
-    gain (a gauge's hysteresis and nonlinearity under small fast load cycles: 0.03-2 % on the
-    synthetic chain's gauges), propagated into the dynamic parameters' covariance as a
+    gain (a gauge's hysteresis and nonlinearity under small fast load cycles: with the loads
+    stage's estimated hysteresis branch 0.2-0.5 % left on the sample drives' FL and RL gauges
+    and up to 0.4 % on the play-operator gauges of tests/test_loads_branch.py; 0.03-2 % on the
+    mean branch), propagated into the dynamic parameters' covariance as a
     nuisance (0: none); the static loads are not affected. ``max_train_s``: at most this
     much of the training sections is fitted (shared by the speed classes, the middle of each
     section kept; 0: all of it): beyond it the intervals are set by the error floor (the
@@ -40,11 +42,12 @@ class IdentificationSettings:
     classes, the middle of each section kept, as ``max_train_s``; 0: all of it).
     ``road_noise``: the road heights' white noise level is chosen by the loads' likelihood and
     the fit made on the profile's Wiener estimate (errors in variables,
-    :mod:`pipeline.identification.road_noise`); off (the default): the measured heights taken
-    as exact. On, the synthetic chain's rear tyre stiffness goes from -1.16 % (mean) to -0.17 %,
-    but the front one from +0.06 % to +1.07 % with 67 % coverage: the front's error was the
-    noise's attenuation cancelling the FL gauge's +1.3-2.1 % dynamic gain, which the loads stage
-    does not remove yet; switch it on once it does.
+    :mod:`pipeline.identification.road_noise`; on by default); off: the measured heights taken
+    as exact, which takes 1-1.5 % off both tyre stiffnesses on the synthetic chain (the noise
+    attenuates the regressor). With the loads stage's estimated hysteresis branch, ``road_noise``
+    on and ``load_gain_sd`` 0.005 the 24-drive chain has every tyre stiffness within 0.72 % and
+    least coverage 0.958 (off, with the mean branch: front +1.07 % at 67 % coverage, because the
+    FL gauge's +1.3-2.1 % dynamic gain had cancelled the noise's attenuation).
     """
 
     train_speeds_kmh: tuple[float, ...] = (40.0, 80.0)
@@ -59,7 +62,7 @@ class IdentificationSettings:
     min_train_s: float = 30.0
     jackknife_blocks: int = 8
     min_block_s: float = 10.0
-    load_gain_sd: float = 0.01
+    load_gain_sd: float = 0.005
     max_train_s: float = 120.0
     max_validation_s: float = 0.0
-    road_noise: bool = False
+    road_noise: bool = True
