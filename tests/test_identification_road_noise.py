@@ -118,7 +118,7 @@ def noisy_road_drive(seed: int, noise_sd_m: float):
 def test_the_road_noise_is_found_and_the_tyre_stiffness_is_not_attenuated():
     truth, data = noisy_road_drive(31, noise_sd_m=0.6e-3)
     settings = IdentificationSettings(tyre_models=("point",), jackknife_blocks=0)
-    exact = identify(data, NOMINAL, settings)  # the default: the heights taken as exact
+    exact = identify(data, NOMINAL, replace(settings, road_noise=False))  # heights taken as exact
     calibrated = identify(data, NOMINAL, replace(settings, road_noise=True))
     for name in TYRES:
         true = get_value(truth, name)

@@ -1,8 +1,10 @@
 """``run --drive ID``: every stage for one drive of ``params.yaml``, outside DVC.
 
 Calibrations of all gauges are refitted first. Each stage runs in a process of its own
-(forked from this one, which has the stage modules imported), so that the drive's peak memory
-is that of its largest stage rather than the sum of what every stage leaves behind. Progress
+(forked from this one), so that the drive's peak memory is that of its largest stage rather
+than the sum of what every stage leaves behind. Each stage process imports its own stage
+module: a parent holding every stage's imports (matplotlib, statsmodels, polars: about 70 MB)
+would put them into every stage's resident set, the largest one's included. Progress
 goes to stderr as each stage ends (the stage's time, or ``skipped (unchanged)`` when its
 inputs, code and params are those it last ran with); stdout gets the stage times and the
 report's path at the end. A user error in a stage ends the run there, with its one line and
@@ -20,6 +22,7 @@ import sys
 import time
 import traceback
 
+from pipeline import registry
 from pipeline.config import load_config
 from pipeline.fleet.executor import run_stage
 from pipeline.paths import Paths
@@ -135,11 +138,17 @@ def _drive_stage(config, paths: Paths, drive_id: str, stage: str, incremental: b
     raise_failures([run_drive_task(config, paths, task, in_worker=False)])
 
 
-def _preload() -> None:
-    """Import every stage module here once, so that each forked stage process has them."""
-    from pipeline.fleet.executor import stage_modules
+def _finish(stage: str, config, paths: Paths) -> None:
+    """A stage's ``finish(config, paths)``, its module imported in the calling process."""
+    importlib.import_module(registry.stage(stage).module).finish(config, paths)
 
-    for name in stage_modules():
+
+def _preload() -> None:
+    """Import here what every forked stage process uses (the executor and pyarrow's lazy
+    modules), not the stage modules: each stage process imports only its own."""
+    from pipeline.fleet.executor import LAZY_IMPORTS
+
+    for name in ("pipeline.fleet.executor", *LAZY_IMPORTS):
         importlib.import_module(name)
 
 
@@ -163,9 +172,8 @@ def _run(config, paths: Paths, drive_id: str, incremental: bool) -> None:
             fresh.clean_failed_drive(config, paths, drive_id, PER_DRIVE_STAGES[index:])
             raise
     for name in PER_DRIVE_STAGES:
-        module = importlib.import_module(f"pipeline.stages.{name}")
-        if hasattr(module, "finish"):  # once after all drives (report: the calibration page)
-            in_child(module.finish, config, paths, records=records)
+        if registry.stage(name).finish:  # once after all drives (report: the calibration page)
+            in_child(_finish, name, config, paths, records=records)
     for _, name, seconds in records:
         print(f"{name:<10} {'skipped (unchanged)' if seconds is None else f'{seconds:6.2f} s'}")
     print(f"report: {paths.drive_report_dir(drive_id) / 'index.html'}")
