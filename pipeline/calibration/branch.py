@@ -146,49 +146,9 @@ def relay(rate: np.ndarray, dead_band: float) -> np.ndarray:
     numpy.ndarray of float, shape (n,)
         +1, -1, or 0 before the first rate beyond the dead band.
     """
-    n = rate.size
-    moving = np.abs(rate) > dead_band
-    sign = np.sign(rate)
-    index = np.arange(n)
-    last = np.maximum.accumulate(np.where(moving, index, -1))
-    before = np.where(last >= 0, sign[np.maximum(last, 0)], 0.0)
-    following = np.minimum.accumulate(np.where(moving, index, n)[::-1])[::-1]
-    after = np.where(following < n, sign[np.minimum(following, n - 1)], 0.0)
-    turning = ~moving & (before != 0) & (after != 0) & (before != after) & (sign != 0)
-    return np.where(turning, sign, before)
+    from pipeline.calibration import branch_kernel  # numba: only where a branch is estimated
 
-
-def _offset_costs(
-    gradient_sum: np.ndarray,
-    switch: np.ndarray,
-    before: np.ndarray,
-    after: np.ndarray,
-    previous: np.ndarray,
-    following: np.ndarray,
-    gamma: float,
-    offset: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Change of the roughness when each switch moves by ``offset`` samples, and whether it may.
-
-    A switch after sample ``j`` moved later by ``o`` gives samples ``j+1 .. j+o`` the branch
-    before it, moved earlier the samples ``j+o+1 .. j`` the branch after it: a block of ``L``
-    samples whose ``W`` changes by ``s``. With ``g = K^T K W`` the change is
-    ``2 s sum_block g + s^2 c`` with ``c = 6`` for one sample and 4 for a longer block (the
-    second differences of a spike and of two steps).
-    """
-    if offset > 0:
-        first, last = switch + 1, switch + offset
-        allowed = last <= following
-        step = -gamma * (before - after)
-    else:
-        first, last = switch + offset + 1, switch
-        allowed = first > previous
-        step = -gamma * (after - before)
-    first = np.clip(first, 0, gradient_sum.size - 2)
-    last = np.clip(last, 0, gradient_sum.size - 2)
-    block = gradient_sum[last + 1] - gradient_sum[first]
-    size = 6.0 if abs(offset) == 1 else 4.0
-    return 2.0 * step * block + size * step**2, allowed
+    return branch_kernel.relay(np.ascontiguousarray(rate, dtype=float), float(dead_band))
 
 
 def place_switches(
@@ -215,47 +175,29 @@ def place_switches(
         Per switch (after sample ``switch[i]``), how much moving it by one sample either way
         would raise the roughness, V^2; and the switch positions: ``(margin, switch)``.
     """
-    direction = direction.copy()
-    n = direction.size
+    from pipeline.calibration import branch_kernel
+
+    direction = np.array(direction, dtype=float)
+    gamma_V = float(gamma_V)
     margin = np.zeros(0)
-    switch = np.zeros(0, dtype=int)
+    switch = np.zeros(0, dtype=np.int64)
+    gradient_sum = np.zeros(direction.size + 1)
     for iteration in range(2 * REFINE_PASSES + 1):
         smooth = voltage_V - gamma_V * direction
         gradient = np.correlate(np.convolve(smooth, _SECOND, mode="full"), _SECOND, "valid")
         del smooth
-        gradient_sum = np.concatenate([[0.0], np.cumsum(gradient)])
+        np.cumsum(gradient, out=gradient_sum[1:])
         del gradient
-        switch = np.flatnonzero(np.diff(direction))
-        previous = np.concatenate([[-1], switch[:-1]])
-        following = np.concatenate([switch[1:], [n - 1]])
-        before, after = direction[switch], direction[switch + 1]
-        movable = (before != 0) & (after != 0)
-        best = np.zeros(switch.size)
-        best_offset = np.zeros(switch.size, dtype=int)
-        near = np.full(switch.size, np.inf)
-        for offset in [o for o in range(-reach, reach + 1) if o != 0]:
-            cost, allowed = _offset_costs(
-                gradient_sum, switch, before, after, previous, following, gamma_V, offset
-            )
-            if abs(offset) == 1:
-                near = np.minimum(near, np.where(allowed, cost, np.inf))
-            better = allowed & movable & (cost < best)
-            best = np.where(better, cost, best)
-            best_offset = np.where(better, offset, best_offset)
-        margin = np.where(movable, near, np.inf)
+        switch = branch_kernel.switches(direction)
+        best, best_offset, margin = branch_kernel.best_moves(
+            gradient_sum, switch, direction, gamma_V, int(reach)
+        )
         if iteration == 2 * REFINE_PASSES:
             break
         # every other switch per half pass: the moved blocks never overlap
-        parity = np.arange(switch.size) % 2 == iteration % 2
-        chosen = np.flatnonzero(parity & (best < 0))
-        if chosen.size == 0 and not np.any(best < 0):
+        moved = branch_kernel.apply_moves(direction, switch, best, best_offset, iteration % 2)
+        if moved == 0 and not np.any(best < 0):
             break
-        offset = best_offset[chosen]
-        start = np.where(offset > 0, switch[chosen] + 1, switch[chosen] + offset + 1)
-        length = np.abs(offset)
-        value = np.where(offset > 0, before[chosen], after[chosen])
-        within = np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
-        direction[np.repeat(start, length) + within] = np.repeat(value, length)
     return direction, np.stack([margin, switch.astype(float)]) if switch.size else np.zeros((2, 0))
 
 
@@ -290,12 +232,12 @@ def estimate_branch(
     -------
     Branch
     """
-    from pipeline.calibration.inverse import voltage_to_load
+    from pipeline.calibration.inverse import load_only
 
     voltage = np.asarray(voltage_V, dtype=float)
     gamma = float(fit.hysteresis_V) / 2.0
     half_width = max(1, round(window_s / interval_s / 2.0))
-    load, _ = voltage_to_load(fit, voltage, 0.0)
+    load = load_only(fit, voltage, 0.0)
     finite = np.isfinite(load)
     typical = float(np.median(load[finite])) if finite.any() else 0.0
     derivative = np.polynomial.polynomial.polyder(np.asarray(fit.coefficients, dtype=float))
@@ -311,7 +253,7 @@ def estimate_branch(
     noise_N = noise_V / slope_V_per_N
     direction = np.zeros(voltage.size)
     dead_band = np.inf
-    for _ in range(RELAY_PASSES):
+    for count in range(RELAY_PASSES):
         rate, factor = line_slope(_filled(load), interval_s, half_width)
         dead_band = dead_band_sd * noise_N * factor
         new = relay(rate, dead_band)
@@ -319,7 +261,8 @@ def estimate_branch(
         if np.array_equal(new, direction):
             break
         direction = new
-        load, _ = voltage_to_load(fit, voltage, direction)
+        if count + 1 < RELAY_PASSES:  # the last pass's load would not be used
+            load = load_only(fit, voltage, direction)
     del load
     reach = max(1, half_width - 1)
     direction, (margin, switch) = place_switches(_filled(voltage), direction, gamma, reach)

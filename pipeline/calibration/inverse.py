@@ -74,6 +74,8 @@ def voltage_to_load(
     voltage_V: np.ndarray,
     direction: np.ndarray | float | None = None,
     uncertain: np.ndarray | None = None,
+    *,
+    _with_sd: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Recover loads from voltages by inverting the fitted calibration curve.
 
@@ -98,6 +100,7 @@ def voltage_to_load(
     load_sd_N : numpy.ndarray
         Standard uncertainty of each load in N, same shape.
     """
+    with_sd = _with_sd
     voltage = np.asarray(voltage_V, dtype=float)
     coefficients, covariance, scale = _scaled(fit)
     gamma = fit.hysteresis_V / 2.0
@@ -122,40 +125,52 @@ def voltage_to_load(
         grid, values = grid[::-1], values[::-1]
     derivative = _P.polyder(coefficients)
 
-    def start(part: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def target_of(part: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         part_sign = np.zeros(part.stop - part.start) if sign is None else sign[part]
         target = flat_voltage[part] - gamma * part_sign
         inside = (target >= values[0]) & (target <= values[-1])
-        x = np.interp(np.where(inside, target, values[0]), values, grid)
-        return part_sign, target, inside, x
+        return part_sign, target, inside
 
-    def newton_steps(xi: np.ndarray, ti: np.ndarray) -> int:
-        """Steps until no reading moves by more than 1e-10 N (at most 30)."""
+    def newton_steps(xi: np.ndarray, ti: np.ndarray) -> tuple[int, np.ndarray]:
+        """Steps until no reading moves by more than 1e-10 N (at most 30), and ``xi`` then."""
         for count in range(1, 31):
             step = (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
             xi = xi - step
             if not np.any(np.abs(step) * scale > 1e-10):
-                return count
-        return 30
+                return count, xi
+        return 30, xi
 
     # Newton's steps stop when every reading has converged: the parts (which keep a long
     # drive's temporaries small) first find how many steps the whole takes, then all take them
+    # (each part carried on from its own count: the same bits as starting again, every
+    # operation being per reading)
     parts = [
         slice(i, min(i + _CHUNK, flat_voltage.size)) for i in range(0, flat_voltage.size, _CHUNK)
     ]
     steps = 1
+    started = []
+    load = np.empty(flat_voltage.size)  # holds the scaled loads x until the end
     for part in parts:
-        _, target, inside, x = start(part)
-        steps = max(steps, newton_steps(x[inside], target[inside]))
-    load = np.empty(flat_voltage.size)
-    load_sd = np.empty(flat_voltage.size)
-    for part in parts:
-        part_sign, target, inside, x = start(part)
-        xi = x[inside]
-        ti = target[inside]
-        for _ in range(steps):
-            xi = xi - (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
+        _, target, inside = target_of(part)
+        x = np.interp(np.where(inside, target, values[0]), values, grid)
+        done, xi = newton_steps(x[inside], target[inside])
         x[inside] = xi
+        load[part] = x
+        steps = max(steps, done)
+        started.append(done)
+    load_sd = np.empty(0 if not with_sd else flat_voltage.size)
+    for part, done in zip(parts, started, strict=True):
+        part_sign, target, inside = target_of(part)
+        x = load[part]
+        if done < steps:
+            xi = x[inside]
+            ti = target[inside]
+            for _ in range(steps - done):
+                xi = xi - (_P.polyval(xi, coefficients) - ti) / _P.polyval(xi, derivative)
+            x[inside] = xi
+        if not with_sd:
+            load[part] = np.where(inside, x * scale, np.nan)
+            continue
         columns = [x**k for k in range(fit.order + 1)] + ([part_sign] if fit.hysteresis else [])
         g = np.stack(columns, -1)
         curve_var = np.einsum("...i,ij,...j->...", g, covariance, g)
@@ -166,7 +181,17 @@ def voltage_to_load(
         slope_V_per_N = _P.polyval(x, derivative) / scale
         load[part] = np.where(inside, x * scale, np.nan)
         load_sd[part] = np.where(inside, np.sqrt(voltage_var) / np.abs(slope_V_per_N), np.nan)
+    if not with_sd:
+        return load.reshape(voltage.shape), load_sd
     return load.reshape(voltage.shape), load_sd.reshape(voltage.shape)
+
+
+def load_only(
+    fit: CalibrationFit, voltage_V: np.ndarray, direction: np.ndarray | float
+) -> np.ndarray:
+    """The load of :func:`voltage_to_load` (the same bits) without its uncertainty, in N."""
+    load, _ = voltage_to_load(fit, voltage_V, direction, _with_sd=False)
+    return load
 
 
 def load_interval(
