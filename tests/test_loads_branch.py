@@ -265,3 +265,175 @@ def test_stop_warp_takes_a_pure_common_drift_for_drift():
     change = 0.01 / slopes  # 10 mV on every gauge, in N
     assert np.allclose(stop_warp(change, pattern, slopes), 0.0, atol=1e-9)
     assert np.allclose(stop_warp(change + 50 * pattern, pattern, slopes), 50 * pattern)
+
+
+# --- the compiled branch loops against the array code they replaced (equal to the bit) ---
+
+
+def _relay_reference(rate: np.ndarray, dead_band: float) -> np.ndarray:
+    """The relay as array code (the implementation before the compiled loop)."""
+    n = rate.size
+    moving = np.abs(rate) > dead_band
+    sign = np.sign(rate)
+    index = np.arange(n)
+    last = np.maximum.accumulate(np.where(moving, index, -1))
+    before = np.where(last >= 0, sign[np.maximum(last, 0)], 0.0)
+    following = np.minimum.accumulate(np.where(moving, index, n)[::-1])[::-1]
+    after = np.where(following < n, sign[np.minimum(following, n - 1)], 0.0)
+    turning = ~moving & (before != 0) & (after != 0) & (before != after) & (sign != 0)
+    return np.where(turning, sign, before)
+
+
+def _place_switches_reference(voltage, direction, gamma, reach, passes=30, ran=None):
+    """The switch placement as array code, every pass run (the implementation before);
+    ``ran`` (a list) gets the number of half passes."""
+    second = np.array([1.0, -2.0, 1.0])
+    direction = direction.copy()
+    n = direction.size
+    margin, switch = np.zeros(0), np.zeros(0, dtype=int)
+    for iteration in range(2 * passes + 1):
+        if ran is not None:
+            ran.append(iteration)
+        smooth = voltage - gamma * direction
+        gradient = np.correlate(np.convolve(smooth, second, mode="full"), second, "valid")
+        gradient_sum = np.concatenate([[0.0], np.cumsum(gradient)])
+        switch = np.flatnonzero(np.diff(direction))
+        previous = np.concatenate([[-1], switch[:-1]])
+        following = np.concatenate([switch[1:], [n - 1]])
+        before, after = direction[switch], direction[switch + 1]
+        movable = (before != 0) & (after != 0)
+        best = np.zeros(switch.size)
+        best_offset = np.zeros(switch.size, dtype=int)
+        near = np.full(switch.size, np.inf)
+        for offset in [o for o in range(-reach, reach + 1) if o != 0]:
+            if offset > 0:
+                first, last = switch + 1, switch + offset
+                allowed = last <= following
+                step = -gamma * (before - after)
+            else:
+                first, last = switch + offset + 1, switch
+                allowed = first > previous
+                step = -gamma * (after - before)
+            first = np.clip(first, 0, gradient_sum.size - 2)
+            last = np.clip(last, 0, gradient_sum.size - 2)
+            block = gradient_sum[last + 1] - gradient_sum[first]
+            size = 6.0 if abs(offset) == 1 else 4.0
+            cost = 2.0 * step * block + size * step**2
+            if abs(offset) == 1:
+                near = np.minimum(near, np.where(allowed, cost, np.inf))
+            better = allowed & movable & (cost < best)
+            best = np.where(better, cost, best)
+            best_offset = np.where(better, offset, best_offset)
+        margin = np.where(movable, near, np.inf)
+        if iteration == 2 * passes:
+            break
+        parity = np.arange(switch.size) % 2 == iteration % 2
+        chosen = np.flatnonzero(parity & (best < 0))
+        if chosen.size == 0 and not np.any(best < 0):
+            break
+        offset = best_offset[chosen]
+        start = np.where(offset > 0, switch[chosen] + 1, switch[chosen] + offset + 1)
+        length = np.abs(offset)
+        value = np.where(offset > 0, before[chosen], after[chosen])
+        within = np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
+        direction[np.repeat(start, length) + within] = np.repeat(value, length)
+    return direction, np.stack([margin, switch.astype(float)]) if switch.size else np.zeros((2, 0))
+
+
+def _square_branch_readings(seed: int, n: int, gamma: float, noise_V: float):
+    """Readings of a smooth random load with a branch that flips at random (not pipeline/synth):
+    a random walk through a moving average, the branch a random telegraph with a dead start
+    (0), uniform (not Gaussian) noise."""
+    rng = np.random.default_rng(seed)
+    smooth = np.convolve(np.cumsum(rng.standard_normal(n + 40)), np.ones(41) / 41, "valid")
+    flips = rng.random(n) < 0.08
+    direction = np.where(np.cumsum(flips) % 2 == 0, 1.0, -1.0)
+    direction[: rng.integers(0, 30)] = 0.0
+    voltage = 0.5 + 0.01 * smooth + gamma * direction + rng.uniform(-1, 1, n) * noise_V
+    # the relay's guess: the truth with some switches moved by a few samples
+    guess = direction.copy()
+    for at in np.flatnonzero(np.diff(direction))[::3]:
+        shift = int(rng.integers(-3, 4))
+        lo, hi = sorted((at + 1, at + 1 + shift))
+        guess[max(lo, 0) : max(hi, 0)] = direction[at] if shift > 0 else direction[at + 1]
+    return voltage, guess
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_compiled_relay_equals_the_array_relay_to_the_bit(seed):
+    from pipeline.calibration.branch import relay
+
+    rng = np.random.default_rng(seed)
+    rate = np.convolve(rng.standard_normal(20000), np.ones(15), "same") * 50.0
+    rate[rng.integers(0, rate.size, 50)] = 0.0
+    for dead_band in (0.0, 30.0, 120.0, 1e9):
+        expected = _relay_reference(rate, dead_band)
+        got = relay(rate, dead_band)
+        assert got.dtype == expected.dtype
+        assert np.array_equal(got, expected), dead_band
+
+
+@pytest.mark.parametrize(("seed", "reach"), [(0, 1), (1, 3), (2, 5), (3, 9), (4, 2)])
+def test_compiled_switch_placement_equals_the_array_code_to_the_bit(seed, reach):
+    from pipeline.calibration import branch
+
+    voltage, guess = _square_branch_readings(seed, 6000, 0.004, 0.003 * (1 + seed % 3))
+    expected_direction, expected_margin = _place_switches_reference(voltage, guess, 0.004, reach)
+    direction, margin = branch.place_switches(voltage, guess, 0.004, reach)
+    assert np.array_equal(direction, expected_direction)
+    assert np.array_equal(margin, expected_margin)
+    # the placement moved something: the test compares more than the relay's guess
+    assert not np.array_equal(direction, guess)
+
+
+def test_switch_placement_cut_short_at_a_cycle_equals_every_pass_run(monkeypatch):
+    """A switch that moves to and fro for ever (on the one-hour drive: costs that round to
+    below zero both ways) is forced here on one switch; the run cut short at the cycle gives
+    the same bits as the run through every pass (periods cleared), in fewer passes."""
+    from pipeline.calibration import branch, branch_kernel
+
+    real = branch_kernel.best_moves
+    calls = []
+
+    def to_and_fro(gradient_sum, switch, direction, gamma, reach):
+        best, best_offset, margin = real(gradient_sum, switch, direction, gamma, reach)
+        calls.append(1)
+        free = np.flatnonzero(np.diff(switch) > 4)
+        pick = free[(free % 2 == 0) & (free > 0) & (np.isin(free - 1, free))][0]
+        best[pick] = -1.0
+        best_offset[pick] = 1 if switch[pick] % 2 == 0 else -1
+        return best, best_offset, margin
+
+    monkeypatch.setattr(branch_kernel, "best_moves", to_and_fro)
+    for seed, (gamma, reach) in enumerate([(0.004, 3), (0.002, 1), (0.006, 5)]):
+        voltage, guess = _square_branch_readings(seed, 4000, gamma, 0.002)
+        calls.clear()
+        got = branch.place_switches(voltage, guess, gamma, reach)
+        short = len(calls)
+        with monkeypatch.context() as patched:
+            patched.setattr(branch, "_CYCLES", ())
+            calls.clear()
+            full = branch.place_switches(voltage, guess, gamma, reach)
+        assert len(calls) == 2 * branch.REFINE_PASSES + 1 > short
+        assert np.array_equal(got[0], full[0]) and np.array_equal(got[1], full[1]), seed
+
+
+def test_inversion_in_parts_and_load_only_give_the_same_bits(monkeypatch):
+    """Parts that converge in different numbers of Newton steps carry on to the common count:
+    the same bits as one part; the load without its uncertainty is the same load."""
+    from pipeline.calibration import inverse
+
+    rng = np.random.default_rng(3)
+    fit = _fit((0.3, 8.5e-4, -1.2e-9, 3e-14), hysteresis_V=0.02)
+    load = np.concatenate([np.full(500, 4000.0), rng.uniform(-500, 14000, 3000)])
+    voltage = np.polynomial.polynomial.polyval(load, fit.coefficients)
+    voltage[rng.integers(0, voltage.size, 20)] = np.nan
+    voltage[rng.integers(0, voltage.size, 20)] = 50.0  # beyond the curve's reach
+    direction = np.sign(rng.standard_normal(voltage.size))
+    whole, whole_sd = inverse.voltage_to_load(fit, voltage, direction)
+    monkeypatch.setattr(inverse, "_CHUNK", 256)
+    parted, parted_sd = inverse.voltage_to_load(fit, voltage, direction)
+    assert np.array_equal(parted, whole, equal_nan=True)
+    assert np.array_equal(parted_sd, whole_sd, equal_nan=True)
+    assert np.array_equal(inverse.load_only(fit, voltage, direction), whole, equal_nan=True)
+    assert np.isnan(whole).any() and np.isfinite(whole).sum() > 3400

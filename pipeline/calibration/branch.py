@@ -67,6 +67,8 @@ _UNCERTAIN_SD = 3.0
 MIN_GAP_NOISE_SD = 3.0
 #: Readings either side of a switch marked uncertain.
 SWITCH_SPREAD = 2
+#: Periods (in half passes, even: the same parity) of the switch placement's cycles cut short.
+_CYCLES = (2, 4)
 
 
 @dataclass(frozen=True)
@@ -182,7 +184,20 @@ def place_switches(
     margin = np.zeros(0)
     switch = np.zeros(0, dtype=np.int64)
     gradient_sum = np.zeros(direction.size + 1)
-    for iteration in range(2 * REFINE_PASSES + 1):
+    final = 2 * REFINE_PASSES
+    history: list[np.ndarray] = []  # the branch at the start of the last half passes
+    iteration = 0
+    while True:
+        state = direction.astype(np.int8)
+        for period in _CYCLES:
+            if iteration < final and len(history) >= period:
+                if np.array_equal(state, history[-period]):
+                    # back where it was ``period`` half passes ago (a switch moved to and
+                    # fro): the states repeat up to the last pass, which takes its own
+                    direction = history[-period + (final - iteration) % period].astype(float)
+                    iteration = final
+                    break
+        history = [*history[1 - max(_CYCLES, default=1) :], state]
         smooth = voltage_V - gamma_V * direction
         gradient = np.correlate(np.convolve(smooth, _SECOND, mode="full"), _SECOND, "valid")
         del smooth
@@ -192,12 +207,13 @@ def place_switches(
         best, best_offset, margin = branch_kernel.best_moves(
             gradient_sum, switch, direction, gamma_V, int(reach)
         )
-        if iteration == 2 * REFINE_PASSES:
+        if iteration == final:
             break
         # every other switch per half pass: the moved blocks never overlap
         moved = branch_kernel.apply_moves(direction, switch, best, best_offset, iteration % 2)
         if moved == 0 and not np.any(best < 0):
             break
+        iteration += 1
     return direction, np.stack([margin, switch.astype(float)]) if switch.size else np.zeros((2, 0))
 
 
