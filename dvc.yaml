@@ -75,6 +75,7 @@ stages:
       - raw/vehicles
       - pipeline/__init__.py
       - pipeline/calibration/branch.py
+      - pipeline/calibration/branch_kernel.py
       - pipeline/calibration/drive_loads.py
       - pipeline/calibration/fit.py
       - pipeline/calibration/inverse.py
