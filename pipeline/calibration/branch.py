@@ -31,7 +31,12 @@ The branch is estimated in two steps.
    the move of at most ``reach = max(1, half window - 1)`` samples, never past its
    neighbours, that lowers ``R`` most; every other switch per half pass, so that the moved
    blocks never overlap, until no move lowers ``R`` (at most :data:`REFINE_PASSES`). A
-   switch moved onto its neighbour removes both (a wiggle the relay made up).
+   switch moved onto its neighbour removes both (a wiggle the relay made up). A branch back
+   where it was 2 or 4 half passes before (a switch moved to and fro, seen on the one-hour
+   drive) would repeat to the last pass: it is taken as it would be there, without the
+   passes. The relay and the per-switch search are compiled loops
+   (:mod:`pipeline.calibration.branch_kernel`), equal to the bit to the array code they
+   replaced.
 
 A gauge whose gap is below :data:`MIN_GAP_NOISE_SD` reading noise sds (a hysteresis term the
 calibration found but the readings cannot show: 1.4 mV against 2.4 mV noise on a sample
