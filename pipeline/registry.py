@@ -392,8 +392,12 @@ class _ImportsCache:
         return found
 
     def save(self) -> None:
-        """Write the cache atomically; a folder that cannot be written is no error."""
-        if not self.changed:
+        """Write the cache atomically; a folder that cannot be written is no error.
+
+        Not written where Python writes no bytecode (``PYTHONDONTWRITEBYTECODE``, ``-B``): a
+        user who keeps the source tree free of ``__pycache__`` gets none from here either.
+        """
+        if not self.changed or sys.dont_write_bytecode:
             return
         text = json.dumps({"version": _cache_version(), "imports": self.entries}, sort_keys=True)
         temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")

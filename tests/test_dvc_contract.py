@@ -347,6 +347,7 @@ def test_the_cached_code_closure_is_the_parsed_one(tmp_path, monkeypatch):
     """Every stage's code from a cold cache (parsed), from the warm cache on disk (a new
     process's view) and by a plain ast walk is the same set of files."""
     monkeypatch.setattr(registry, "IMPORTS_CACHE", tmp_path / "imports.json")
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
     for warm in (False, True):
         registry._imports_cache.cache_clear()
         registry.module_files.cache_clear()
@@ -359,7 +360,8 @@ def test_the_cached_code_closure_is_the_parsed_one(tmp_path, monkeypatch):
     registry.module_files.cache_clear()
 
 
-def test_the_imports_cache_is_keyed_by_the_source_and_the_walk(tmp_path):
+def test_the_imports_cache_is_keyed_by_the_source_and_the_walk(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
     path = tmp_path / "imports.json"
     first = b"import numpy\nfrom pipeline.io import parquet\n"
     cache = registry._ImportsCache(path)
@@ -389,6 +391,18 @@ def test_the_imports_cache_is_keyed_by_the_source_and_the_walk(tmp_path):
     cache.imports(first)
     cache.save()
     assert not (tmp_path / "file" / "imports.json").exists()
+
+
+def test_no_imports_cache_is_written_where_python_writes_no_bytecode(tmp_path, monkeypatch):
+    # PYTHONDONTWRITEBYTECODE / -B: the source tree stays free of __pycache__ (nor its folder)
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)
+    cache = registry._ImportsCache(tmp_path / "__pycache__" / "imports.json")
+    assert cache.imports(b"from pipeline.io import parquet\n") == [
+        "pipeline.io",
+        "pipeline.io.parquet",
+    ]
+    cache.save()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_stage_declares_finish_exactly_when_its_module_has_one():
