@@ -389,9 +389,9 @@ def detect_spikes(
     x0, p0 = stationary_prior(model, first, prior_sd)
     index, size, score = [], [], []
     cache: dict = {}
-    for _ in range(_MAX_SPIKE_PASSES):
-        out = None  # the previous pass's output (~130 bytes per sample) freed before the next
-        out = kalman_general(
+
+    def filtered():
+        return kalman_general(
             work,
             model,
             r,
@@ -402,6 +402,10 @@ def detect_spikes(
             states=states,
             filter_moments=states,
         )
+
+    for _ in range(_MAX_SPIKE_PASSES):
+        out = None  # the previous pass's output (~130 bytes per sample) freed before the next
+        out = filtered()
         residual, variance = out.leave_one_out(work)
         aux = np.abs(residual) / np.sqrt(variance)
         # the local scale is at least one, so only samples beyond the threshold before the
@@ -423,17 +427,7 @@ def detect_spikes(
             work[found[j]] = np.nan
     else:
         out = None
-        out = kalman_general(
-            work,
-            model,
-            r,
-            x0,
-            p0,
-            skip=LIKELIHOOD_SKIP,
-            transient_cache=cache,
-            states=states,
-            filter_moments=states,
-        )
+        out = filtered()
     order = np.argsort(index)
     return (
         out,
