@@ -197,6 +197,13 @@ def release_arrow_memory() -> None:
     pa.default_memory_pool().release_unused()
 
 
+def read_column(path: str | Path, name: str, dtype=None) -> np.ndarray:
+    """One column of a Parquet table as an array (a long table read a column at a time: the
+    read's peak is that column, not a frame of them all); nulls read as NaN, as
+    :func:`read_table` gives them."""
+    return read_table(path, [name])[name].to_numpy(dtype=dtype)
+
+
 def distinct_rows(path: str | Path, columns: list[str]) -> list[tuple]:
     """The distinct value tuples of ``columns``, sorted, reading one row group at a time."""
     found: set[tuple] = set()

@@ -19,7 +19,7 @@ from pipeline.identification.output import to_json, to_vehicle_mapping
 from pipeline.identification.settings import IdentificationSettings
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.drive import read_drive_meta
-from pipeline.io.parquet import read_table
+from pipeline.io.parquet import read_column, read_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.segmentation.distance_map import DistanceMap
@@ -30,7 +30,7 @@ def _columns(path, names: list[str]) -> np.ndarray:
     at a time (the read's peak: the array and one column, not a DataFrame beside it)."""
     out = None
     for k, name in enumerate(names):
-        column = read_table(path, columns=[name])[name].to_numpy(dtype=float)
+        column = read_column(path, name, dtype=float)
         if out is None:
             out = np.empty((column.size, len(names)))
         out[:, k] = column

@@ -18,7 +18,7 @@ from pipeline.config import PipelineConfig
 from pipeline.errors import InputError
 from pipeline.io.calibration import read_gauge_fits
 from pipeline.io.drive import read_drive_meta
-from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, read_table, write_table
+from pipeline.io.parquet import ROW_GROUP_ROWS, TableWriter, read_column, write_table
 from pipeline.io.vehicle import read_vehicle
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, quality_frame
@@ -69,7 +69,7 @@ def drive_loads(
         source = paths.table("signals", drive_id)
 
         def signals(name: str):  # one column at a time: a long drive's voltages are large
-            return read_table(source, [name])[name].to_numpy()
+            return read_column(source, name)
 
     wheel_fits = {}
     for wheel in schema.WHEELS:

@@ -29,7 +29,7 @@ import pandas as pd
 from pipeline import schema
 from pipeline.config import PipelineConfig
 from pipeline.io.drive import read_drive_meta
-from pipeline.io.parquet import read_table, write_table
+from pipeline.io.parquet import read_column, read_table, write_table
 from pipeline.io.vehicle import read_vehicle, read_vehicle_file
 from pipeline.paths import Paths
 from pipeline.quality import QualityRow, measured_row, quality_frame, quality_row
@@ -75,7 +75,7 @@ def run_drive(config: PipelineConfig, paths: Paths, drive_id: str) -> None:
     def columns(name) -> Iterator[np.ndarray]:
         # one wheel's column at a time: a long drive's loads are decimated as they are read
         for wheel in schema.WHEELS:
-            yield read_table(smoothed, [name(wheel)])[name(wheel)].to_numpy()
+            yield read_column(smoothed, name(wheel))
 
     inputs = rate_limited(
         signals[schema.TIME].to_numpy(),
